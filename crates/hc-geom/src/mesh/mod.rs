@@ -1,0 +1,17 @@
+//! Triangle meshes on the CPU side: positions, faces, optional face-corner UVs.
+//!
+//! UVs are stored per face corner (`[F][3]`), never per vertex: on a seam one vertex has
+//! several UVs, and collapsing them silently would smear maps across the seam.
+
+mod normals;
+mod regions;
+mod topology;
+mod trimesh;
+
+pub use normals::{face_areas, face_normals, per_vertex_normals};
+pub use regions::VertexRegions;
+pub use topology::{
+    Topology, boundary_loops, edge_faces, is_edge_manifold, is_vertex_manifold, unique_edges,
+    vertex_one_rings,
+};
+pub use trimesh::{Aabb, TriMesh};

@@ -1,0 +1,1 @@
+//! headcraft pipeline.
