@@ -9,9 +9,15 @@
 //! the graph as int index tensors.
 
 pub mod backend;
+pub mod diff;
 pub mod error;
+pub mod gradcheck;
 pub mod io;
+pub mod loss;
 pub mod mesh;
+pub mod sampling;
+pub mod spatial;
+pub mod subdiv;
 pub mod tensor;
 pub mod testdata;
 

@@ -1,0 +1,1 @@
+//! Differentiable geometric operators on burn tensors (normals, Laplacians, smoothing).

@@ -1,0 +1,1 @@
+//! Differentiable geometry losses, one file per loss.

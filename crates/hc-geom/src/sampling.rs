@@ -1,0 +1,1 @@
+//! Area-weighted surface sampling.

@@ -1,0 +1,1 @@
+//! Spatial queries: nearest points, closest points on meshes, ray casting.

@@ -1,0 +1,1 @@
+//! Modified Butterfly subdivision (uniform and adaptive) and its linear operator.
