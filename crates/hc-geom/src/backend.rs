@@ -73,6 +73,9 @@ pub fn cpu_autodiff() -> Device {
 /// binary that checks gradients calls this before creating any tensor; calling it again is
 /// harmless. Returns an error if the process already created `f32` tensors on flex.
 pub fn cpu_f64_autodiff() -> Result<Device, GeomError> {
+    // Test threads race here; configure once per process under a lock.
+    static CONFIGURED: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _guard = CONFIGURED.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
     let mut dev = Device::flex();
     if dev.settings().float_dtype != FloatDType::F64 {
         dev.configure(FloatDType::F64).map_err(|e| {
