@@ -1,0 +1,34 @@
+//! Argument parsing and dispatch. Every command exits non-zero with a one-line reason on bad
+//! input (never a panic), and `--json` prints a machine-readable summary on stdout.
+
+mod mesh;
+mod output;
+
+use clap::{Parser, Subcommand};
+
+pub use output::Report;
+
+/// HeadCraft on burn: register, learn and sample detailed animatable heads.
+#[derive(Debug, Parser)]
+#[command(name = "headcraft", version, about, propagate_version = true)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run the pipeline on built-in data and write a report (no download needed).
+    Demo(crate::demo::DemoArgs),
+    /// Inspect and process triangle meshes.
+    #[command(subcommand)]
+    Mesh(mesh::MeshCommand),
+}
+
+/// Run a parsed command line.
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Demo(args) => crate::demo::run(&args),
+        Command::Mesh(cmd) => mesh::run(cmd),
+    }
+}
