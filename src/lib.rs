@@ -10,7 +10,6 @@
 //! See `README.md` for the commands and `ARCHITECTURE.md` for the map of the code.
 
 pub mod cli;
-pub mod demo;
 
 pub use hc_gan;
 pub use hc_geom;

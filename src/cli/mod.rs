@@ -1,7 +1,6 @@
 //! Argument parsing and dispatch. Every command exits non-zero with a one-line reason on bad
 //! input (never a panic), and `--json` prints a machine-readable summary on stdout.
 
-mod mesh;
 mod output;
 
 use clap::{Parser, Subcommand};
@@ -18,17 +17,16 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// Run the pipeline on built-in data and write a report (no download needed).
-    Demo(crate::demo::DemoArgs),
-    /// Inspect and process triangle meshes.
-    #[command(subcommand)]
-    Mesh(mesh::MeshCommand),
+    /// Print the library's build information (backend, features).
+    Version,
 }
 
 /// Run a parsed command line.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Demo(args) => crate::demo::run(&args),
-        Command::Mesh(cmd) => mesh::run(cmd),
+        Command::Version => {
+            println!("headcraft {}", env!("CARGO_PKG_VERSION"));
+            Ok(())
+        }
     }
 }
