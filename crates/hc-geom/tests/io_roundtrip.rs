@@ -513,12 +513,12 @@ fn bad_ply_files() {
         (
             "count.ply",
             ply_text("float", 5, &format!("{verts}3 0 1 2\n"), idx, 1),
-            "PLY",
+            "end of file while reading element 'face'",
         ),
         (
             "truncated.ply",
             ply_text("float", 4, "0 0 0\n1 0", idx, 1),
-            "PLY",
+            "bad or truncated PLY data",
         ),
         (
             "noindices.ply",
@@ -579,6 +579,10 @@ fn bad_ply_files() {
         let p = write(d, name, text);
         assert_format_error(read_ply(&p), &p, needle);
     }
+    // A count no file of this size can hold is refused before parsing.
+    let big = ply_text("float", 1_000_000_000, "", idx, 0).replace("ascii", "binary_little_endian");
+    let p = write(d, "claims.ply", big);
+    assert_format_error(read_ply(&p), &p, "claims 1000000000 items");
     // NaN coordinates (binary: the ascii grammar has no `nan`).
     let mut bytes = ply_text("float", 3, "", idx, 1)
         .replace("ascii", "binary_little_endian")
