@@ -58,7 +58,7 @@ pub fn read_ply(path: impl AsRef<Path>) -> Result<TriMesh> {
         .filter(|f| !f.is_empty())
         .ok_or_else(|| fmt("PLY has no faces (no `face` element, or it is empty)".into()))?;
     let mut faces = Vec::with_capacity(faces_el.len());
-    let has_uv = faces_el[0].contains_key("texcoord");
+    let has_uv = faces_el.first().is_some_and(|f| f.contains_key("texcoord"));
     let mut uvs = Vec::with_capacity(if has_uv { faces_el.len() } else { 0 });
     for (fi, face) in faces_el.iter().enumerate() {
         let list = face
@@ -116,9 +116,13 @@ pub fn read_ply_points(path: impl AsRef<Path>) -> Result<PointCloud> {
     let path = path.as_ref();
     let ply = parse_ply(path)?;
     let points = read_vertices(path, &ply)?;
-    let verts = &ply.payload["vertex"];
+    let verts = ply.payload.get("vertex").map_or(&[][..], |v| v.as_slice());
     let names = ["nx", "ny", "nz"];
-    let present = names.iter().filter(|n| verts[0].contains_key(**n)).count();
+    // Which properties exist is a header fact: every vertex has the same ones.
+    let present = match verts.first() {
+        Some(v) => names.iter().filter(|n| v.contains_key(**n)).count(),
+        None => 0,
+    };
     let normals = match present {
         0 => None,
         3 => Some(
