@@ -20,7 +20,13 @@ pub const MAX_ADAPTIVE_ITERATIONS: u32 = 6;
 /// diagonal, 3: the 1-to-4 split — so neighbouring faces always agree on their shared edge
 /// and no T-junction appears. Iteration stops early when no edge is longer than `max_edge`.
 ///
-/// HeadCraft runs 3 iterations at `max_edge = 0.2` working units (FLAME metres × 120).
+/// HeadCraft runs 3 iterations at `max_edge = 0.2` working units (FLAME metres × 120); on
+/// `sample_flame.ply` this gives 98,589 vertices against the published 96,161 (+2.5%).
+/// MeshLab's filter evaluates vcg's `MidPointButterfly`, the original 8-point Butterfly at
+/// every edge, where extraordinary vertices here get Zorin's rules (see [`super::stencil`]);
+/// with the 8-point rule everywhere the same run gives 98,756 vertices, so the stencil is not
+/// what separates the counts; the published figure presumably comes from another FLAME fit
+/// (the reference gives ≈96K "for a FLAME fit"), whose edge lengths differ.
 ///
 /// Input `mesh`: `[V]` positions, `[F]` faces, optional `[F][3]` corner UVs, an oriented
 /// 2-manifold possibly with boundary. `max_edge` must be finite and positive, `iterations`

@@ -133,7 +133,7 @@ impl SubdivisionOperator {
 
     /// Subdivide an interleaved attribute `[V, channels]` (row-major) → `[V', channels]`.
     pub fn apply_channels(&self, coarse: &[f32], channels: usize) -> Result<Vec<f32>> {
-        if channels == 0 || coarse.len() % channels != 0 {
+        if channels == 0 || !coarse.len().is_multiple_of(channels) {
             return Err(GeomError::ShapeMismatch(format!(
                 "apply_channels: {} values are not a whole number of {channels}-channel rows",
                 coarse.len()
