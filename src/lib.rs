@@ -10,6 +10,8 @@
 //! See `README.md` for the commands and `ARCHITECTURE.md` for the map of the code.
 
 pub mod cli;
+pub mod demo;
+pub mod report;
 
 pub use hc_gan;
 pub use hc_geom;

@@ -1,6 +1,7 @@
 //! Argument parsing and dispatch. Every command exits non-zero with a one-line reason on bad
 //! input (never a panic), and `--json` prints a machine-readable summary on stdout.
 
+mod mesh;
 mod output;
 
 use clap::{Parser, Subcommand};
@@ -17,16 +18,17 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// Print the library's build information (backend, features).
-    Version,
+    /// Run the pipeline on built-in data and write its results to a folder.
+    Demo(crate::demo::DemoArgs),
+    /// Inspect and process triangle meshes.
+    #[command(subcommand)]
+    Mesh(mesh::MeshCommand),
 }
 
 /// Run a parsed command line.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Version => {
-            println!("headcraft {}", env!("CARGO_PKG_VERSION"));
-            Ok(())
-        }
+        Command::Demo(args) => crate::demo::run(&args),
+        Command::Mesh(cmd) => mesh::run(cmd),
     }
 }

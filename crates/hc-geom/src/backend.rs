@@ -75,7 +75,9 @@ pub fn cpu_autodiff() -> Device {
 pub fn cpu_f64_autodiff() -> Result<Device, GeomError> {
     // Test threads race here; configure once per process under a lock.
     static CONFIGURED: std::sync::Mutex<()> = std::sync::Mutex::new(());
-    let _guard = CONFIGURED.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+    let _guard = CONFIGURED
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner());
     let mut dev = Device::flex();
     if dev.settings().float_dtype != FloatDType::F64 {
         dev.configure(FloatDType::F64).map_err(|e| {

@@ -4,6 +4,7 @@
 //! several UVs, and collapsing them silently would smear maps across the seam.
 
 mod normals;
+pub mod primitives;
 mod regions;
 mod topology;
 mod trimesh;

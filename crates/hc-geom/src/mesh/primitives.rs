@@ -1,0 +1,84 @@
+//! Built-in closed meshes for tests, benches and the demo.
+
+use std::collections::HashMap;
+
+use glam::Vec3;
+
+use super::TriMesh;
+
+/// The regular icosahedron with unit circumradius: 12 vertices, 30 edges, 20 faces,
+/// counter-clockwise seen from outside.
+pub fn icosahedron() -> TriMesh {
+    let t = (1.0 + 5.0f32.sqrt()) / 2.0;
+    let positions: Vec<Vec3> = [
+        [-1.0, t, 0.0], [1.0, t, 0.0], [-1.0, -t, 0.0], [1.0, -t, 0.0],
+        [0.0, -1.0, t], [0.0, 1.0, t], [0.0, -1.0, -t], [0.0, 1.0, -t],
+        [t, 0.0, -1.0], [t, 0.0, 1.0], [-t, 0.0, -1.0], [-t, 0.0, 1.0],
+    ]
+    .iter()
+    .map(|p| Vec3::from_array(*p).normalize())
+    .collect();
+    let faces = vec![
+        [0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11],
+        [1, 5, 9], [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8],
+        [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9],
+        [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1],
+    ];
+    TriMesh::new(positions, faces, None).expect("the icosahedron is a valid mesh")
+}
+
+/// The unit sphere as an icosahedron whose faces are split 1→4 `levels` times with every new
+/// vertex projected onto the sphere: `10·4^L + 2` vertices, `20·4^L` faces.
+pub fn icosphere(levels: u32) -> TriMesh {
+    let (mut positions, mut faces) = icosahedron().into_parts_no_uv();
+    for _ in 0..levels {
+        let mut midpoint: HashMap<(u32, u32), u32> = HashMap::new();
+        let mut split = |a: u32, b: u32, positions: &mut Vec<Vec3>| -> u32 {
+            let key = if a < b { (a, b) } else { (b, a) };
+            *midpoint.entry(key).or_insert_with(|| {
+                let m = (positions[a as usize] + positions[b as usize]).normalize();
+                positions.push(m);
+                (positions.len() - 1) as u32
+            })
+        };
+        let mut next = Vec::with_capacity(faces.len() * 4);
+        for [a, b, c] in faces {
+            let ab = split(a, b, &mut positions);
+            let bc = split(b, c, &mut positions);
+            let ca = split(c, a, &mut positions);
+            next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
+        }
+        faces = next;
+    }
+    TriMesh::new(positions, faces, None).expect("the icosphere is a valid mesh")
+}
+
+impl TriMesh {
+    fn into_parts_no_uv(self) -> (Vec<Vec3>, Vec<[u32; 3]>) {
+        let (p, f, _) = self.into_parts();
+        (p, f)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::{Topology, per_vertex_normals};
+
+    #[test]
+    fn icosphere_counts_closed_and_outward() {
+        for level in 0..3 {
+            let m = icosphere(level);
+            let n = 4usize.pow(level);
+            assert_eq!(m.num_vertices(), 10 * n + 2);
+            assert_eq!(m.num_faces(), 20 * n);
+            let t = Topology::of(m.num_vertices(), m.faces());
+            assert!(t.is_closed() && t.is_manifold());
+            assert_eq!(t.euler_characteristic, 2);
+            for (p, n) in m.positions().iter().zip(per_vertex_normals(&m)) {
+                assert!((p.length() - 1.0).abs() < 1e-6);
+                assert!(p.dot(n) > 0.9, "normal must point outward");
+            }
+        }
+    }
+}

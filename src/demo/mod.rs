@@ -1,0 +1,221 @@
+//! `headcraft demo`: the main job on built-in data, as far as the pipeline exists.
+//!
+//! Today it runs: built-in head-sized template (Butterfly subdivision) → synthetic scan with
+//! known hair displacements, noise and a hole → stage-1 vector-offset registration with the
+//! paper's losses and weights → evaluation against the ground truth → meshes, offsets, a
+//! loss log and a loss-curve PNG in one folder. Later stages (UV baking, StyleGAN2, sampling,
+//! inversion, metrics) join as their crates land; `summary.json` lists which ran.
+
+mod scene;
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use clap::Args;
+use glam::Vec3;
+use hc_geom::io::{PlyEncoding, PointCloud, write_npy, write_obj, write_ply, write_point_cloud};
+use hc_geom::spatial::MeshIndex;
+use hc_optim::register::{VectorOffsetConfig, fit_vector_offsets};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::Serialize;
+
+use crate::report::{Series, line_plot_png};
+
+#[derive(Debug, Args)]
+pub struct DemoArgs {
+    /// Output folder (created; existing files are replaced atomically).
+    #[arg(long, default_value = "demo-out")]
+    pub out: PathBuf,
+    /// Stage-1 Adam iterations (the paper uses 1000).
+    #[arg(long, default_value_t = 300)]
+    pub iterations: usize,
+    /// Number of scan points sampled from the ground-truth surface.
+    #[arg(long, default_value_t = 40_000)]
+    pub scan_points: usize,
+    /// Seed of every random choice.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Surface error of a mesh's vertices against a reference surface (millimetres).
+#[derive(Debug, Serialize)]
+pub struct SurfaceError {
+    pub mean_mm: f64,
+    pub median_mm: f64,
+    pub max_mm: f64,
+}
+
+#[derive(Debug, Serialize)]
+pub struct DemoSummary {
+    pub out: PathBuf,
+    pub template_vertices: usize,
+    pub scan_points: usize,
+    pub iterations: usize,
+    pub loss_first: f64,
+    pub loss_last: f64,
+    /// Template vertices (in the fitted region) to the ground-truth surface, before and after.
+    pub error_before: SurfaceError,
+    pub error_after: SurfaceError,
+    pub stages_run: Vec<&'static str>,
+    pub stages_pending: Vec<&'static str>,
+    pub files: Vec<&'static str>,
+}
+
+impl crate::cli::Report for DemoSummary {
+    fn text(&self) -> String {
+        format!(
+            "demo written to {}\n  template {} vertices, scan {} points, {} iterations\n  \
+             loss {:.4} -> {:.4}\n  fitted-region error vs ground truth: mean {:.2} mm -> {:.2} mm \
+             (median {:.2} -> {:.2}, max {:.2} -> {:.2})\n  pending stages: {}",
+            self.out.display(),
+            self.template_vertices,
+            self.scan_points,
+            self.iterations,
+            self.loss_first,
+            self.loss_last,
+            self.error_before.mean_mm,
+            self.error_after.mean_mm,
+            self.error_before.median_mm,
+            self.error_after.median_mm,
+            self.error_before.max_mm,
+            self.error_after.max_mm,
+            self.stages_pending.join(", ")
+        )
+    }
+}
+
+fn surface_error(index: &MeshIndex, points: &[Vec3]) -> SurfaceError {
+    let mut d: Vec<f64> = index
+        .closest_points(points)
+        .iter()
+        .map(|c| (c.dist2 as f64).sqrt() * 1000.0)
+        .collect();
+    d.sort_by(f64::total_cmp);
+    let n = d.len().max(1) as f64;
+    SurfaceError {
+        mean_mm: d.iter().sum::<f64>() / n,
+        median_mm: d.get(d.len() / 2).copied().unwrap_or(0.0),
+        max_mm: d.last().copied().unwrap_or(0.0),
+    }
+}
+
+pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
+    if args.iterations == 0 || args.scan_points == 0 {
+        anyhow::bail!("--iterations and --scan-points must be positive");
+    }
+    let out = &args.out;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let scene = scene::build(args.scan_points, args.seed)?;
+
+    // The hair region moves (the paper's stage-1 mask); the lower face stays fixed.
+    let free: Vec<bool> = scene
+        .template
+        .positions()
+        .iter()
+        .map(|p| p.z > 0.0)
+        .collect();
+    let config = VectorOffsetConfig {
+        iterations: args.iterations,
+        seed: args.seed,
+        ..VectorOffsetConfig::default()
+    };
+    let bar = ProgressBar::new(args.iterations as u64).with_style(
+        ProgressStyle::with_template("stage 1 {bar:40} {pos}/{len} loss {msg} [{elapsed}]")
+            .map_err(|e| anyhow::anyhow!("progress style: {e}"))?,
+    );
+    let device = hc_geom::backend::cpu_autodiff();
+    let fit = fit_vector_offsets(
+        &scene.template,
+        &free,
+        &scene.scan_points,
+        &scene.scan_normals,
+        &config,
+        &device,
+        |r| {
+            bar.set_message(format!("{:.4}", r.total));
+            bar.inc(1);
+        },
+    )?;
+    bar.finish_and_clear();
+
+    let gt_index = MeshIndex::build(&scene.ground_truth)?;
+    let region = |m: &hc_geom::TriMesh| -> Vec<Vec3> {
+        m.positions().iter().zip(&free).filter(|(_, f)| **f).map(|(p, _)| *p).collect()
+    };
+    let error_before = surface_error(&gt_index, &region(&scene.template));
+    let error_after = surface_error(&gt_index, &region(&fit.registered));
+
+    write_obj(out.join("template.obj"), &scene.template)?;
+    write_ply(out.join("ground_truth.ply"), &scene.ground_truth, PlyEncoding::BinaryLittleEndian)?;
+    write_point_cloud(
+        out.join("scan.ply"),
+        &PointCloud::new(scene.scan_points.clone(), Some(scene.scan_normals.clone()))?,
+    )?;
+    write_ply(out.join("registered.ply"), &fit.registered, PlyEncoding::BinaryLittleEndian)?;
+    let flat: Vec<f32> = fit.offsets.iter().flat_map(|d| d.to_array()).collect();
+    let offsets = ndarray::ArrayD::from_shape_vec(vec![fit.offsets.len(), 3], flat)
+        .context("offsets array")?;
+    write_npy(out.join("offsets.npy"), &offsets)?;
+    let mut csv = String::from("iteration,total,chamfer,edge,laplacian\n");
+    for r in &fit.history {
+        csv += &format!("{},{},{},{},{}\n", r.iteration, r.total, r.chamfer, r.edge, r.laplacian);
+    }
+    hc_geom::io::write_atomic(out.join("loss.csv"), csv.as_bytes())?;
+    let col = |f: fn(&hc_optim::register::LossRecord) -> f64| -> Vec<f64> {
+        fit.history.iter().map(f).collect()
+    };
+    let (total, chamfer, edge, lap) =
+        (col(|r| r.total), col(|r| r.chamfer), col(|r| r.edge), col(|r| r.laplacian));
+    line_plot_png(
+        out.join("loss.png"),
+        &[
+            Series { values: &total, rgb: [0, 0, 0] },
+            Series { values: &chamfer, rgb: [200, 40, 40] },
+            Series { values: &edge, rgb: [40, 120, 200] },
+            Series { values: &lap, rgb: [40, 160, 60] },
+        ],
+        640,
+        360,
+        true,
+    )?;
+    let config_toml = toml::to_string(&config).context("serialising the config")?;
+    hc_geom::io::write_atomic(out.join("stage1.toml"), config_toml.as_bytes())?;
+
+    let summary = DemoSummary {
+        out: out.clone(),
+        template_vertices: scene.template.num_vertices(),
+        scan_points: scene.scan_points.len(),
+        iterations: args.iterations,
+        loss_first: fit.history.first().map_or(0.0, |r| r.total),
+        loss_last: fit.history.last().map_or(0.0, |r| r.total),
+        error_before,
+        error_after,
+        stages_run: vec!["synthetic scan", "butterfly subdivision", "stage-1 registration"],
+        stages_pending: vec![
+            "procedural head model",
+            "stage-2 registration",
+            "UV baking",
+            "StyleGAN2 training",
+            "sampling and animation",
+            "inversion",
+            "evaluation",
+        ],
+        files: vec![
+            "template.obj",
+            "ground_truth.ply",
+            "scan.ply",
+            "registered.ply",
+            "offsets.npy",
+            "loss.csv",
+            "loss.png",
+            "stage1.toml",
+            "summary.json",
+        ],
+    };
+    let json = serde_json::to_string_pretty(&summary)?;
+    hc_geom::io::write_atomic(out.join("summary.json"), json.as_bytes())?;
+    crate::cli::Report::print(&summary, args.json)
+}
