@@ -83,7 +83,11 @@ impl TriMesh {
                 )));
             }
         }
-        Ok(TriMesh { positions, faces, corner_uvs })
+        Ok(TriMesh {
+            positions,
+            faces,
+            corner_uvs,
+        })
     }
 
     /// Vertex positions, `[V]`.
