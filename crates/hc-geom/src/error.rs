@@ -38,32 +38,22 @@ pub type Result<T, E = GeomError> = std::result::Result<T, E>;
 impl GeomError {
     /// An IO error on `path`.
     pub fn io(path: impl AsRef<Path>, source: std::io::Error) -> Self {
-        GeomError::Io {
-            path: path.as_ref().to_path_buf(),
-            source,
-        }
+        GeomError::Io { path: path.as_ref().to_path_buf(), source }
     }
 
     /// A format error on `path`.
     pub fn format(path: impl AsRef<Path>, reason: impl Into<String>) -> Self {
-        GeomError::Format {
-            path: path.as_ref().to_path_buf(),
-            reason: reason.into(),
-        }
+        GeomError::Format { path: path.as_ref().to_path_buf(), reason: reason.into() }
     }
 
     /// Attach a file name to an [`GeomError::InvalidMesh`] raised while loading it.
     pub fn in_file(self, path: impl AsRef<Path>) -> Self {
         match self {
-            GeomError::InvalidMesh(reason) => GeomError::InvalidMeshFile {
-                path: path.as_ref().to_path_buf(),
-                reason,
-            },
+            GeomError::InvalidMesh(reason) => {
+                GeomError::InvalidMeshFile { path: path.as_ref().to_path_buf(), reason }
+            }
             GeomError::ShapeMismatch(reason) | GeomError::InvalidArgument(reason) => {
-                GeomError::Format {
-                    path: path.as_ref().to_path_buf(),
-                    reason,
-                }
+                GeomError::Format { path: path.as_ref().to_path_buf(), reason }
             }
             other => other,
         }

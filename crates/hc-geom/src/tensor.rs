@@ -28,10 +28,7 @@ pub fn floats_to_tensor<const D: usize>(
 ) -> Tensor<D> {
     let data = match dtype {
         DType::F64 => TensorData::new(values, shape),
-        _ => TensorData::new(
-            values.into_iter().map(|v| v as f32).collect::<Vec<f32>>(),
-            shape,
-        ),
+        _ => TensorData::new(values.into_iter().map(|v| v as f32).collect::<Vec<f32>>(), shape),
     };
     Tensor::from_data(data, (device, dtype))
 }
@@ -52,11 +49,7 @@ pub fn indices_to_tensor(indices: &[u32], device: &Device) -> Tensor<1, Int> {
 pub fn corner_uvs_to_tensor(uvs: &[[Vec2; 3]], device: &Device, dtype: DType) -> Tensor<3> {
     let flat: Vec<f64> = uvs
         .iter()
-        .flat_map(|c| {
-            c.iter()
-                .flat_map(|uv| [uv.x as f64, uv.y as f64])
-                .collect::<Vec<_>>()
-        })
+        .flat_map(|c| c.iter().flat_map(|uv| [uv.x as f64, uv.y as f64]).collect::<Vec<_>>())
         .collect();
     floats_to_tensor(flat, [uvs.len(), 3, 2], device, dtype)
 }
@@ -81,24 +74,17 @@ pub fn tensor_to_f32<const D: usize>(tensor: Tensor<D>) -> Result<Vec<f32>> {
 pub fn tensor_to_points(tensor: Tensor<2>) -> Result<Vec<Vec3>> {
     let [n, c] = tensor.dims();
     if c != 3 {
-        return Err(GeomError::ShapeMismatch(format!(
-            "expected [N, 3] points, got [{n}, {c}]"
-        )));
+        return Err(GeomError::ShapeMismatch(format!("expected [N, 3] points, got [{n}, {c}]")));
     }
     let flat = tensor_to_f32(tensor)?;
-    Ok(flat
-        .chunks_exact(3)
-        .map(|p| Vec3::new(p[0], p[1], p[2]))
-        .collect())
+    Ok(flat.chunks_exact(3).map(|p| Vec3::new(p[0], p[1], p[2])).collect())
 }
 
 /// `[F, 3]` int tensor → faces (every index must fit in `u32`).
 pub fn tensor_to_faces(tensor: Tensor<2, Int>) -> Result<Vec<[u32; 3]>> {
     let [f, c] = tensor.dims();
     if c != 3 {
-        return Err(GeomError::ShapeMismatch(format!(
-            "expected [F, 3] faces, got [{f}, {c}]"
-        )));
+        return Err(GeomError::ShapeMismatch(format!("expected [F, 3] faces, got [{f}, {c}]")));
     }
     let flat = tensor
         .into_data()
@@ -117,11 +103,7 @@ pub fn tensor_to_faces(tensor: Tensor<2, Int>) -> Result<Vec<[u32; 3]>> {
 }
 
 /// A mesh's positions and faces as tensors: `([V, 3] float, [F, 3] int)`.
-pub fn mesh_to_tensors(
-    mesh: &TriMesh,
-    device: &Device,
-    dtype: DType,
-) -> (Tensor<2>, Tensor<2, Int>) {
+pub fn mesh_to_tensors(mesh: &TriMesh, device: &Device, dtype: DType) -> (Tensor<2>, Tensor<2, Int>) {
     (
         points_to_tensor(mesh.positions(), device, dtype),
         faces_to_tensor(mesh.faces(), device),

@@ -51,7 +51,12 @@ mod tests {
 
     #[test]
     fn unit_right_triangle() {
-        let m = TriMesh::new(vec![Vec3::ZERO, Vec3::X, Vec3::Y], vec![[0, 1, 2]], None).unwrap();
+        let m = TriMesh::new(
+            vec![Vec3::ZERO, Vec3::X, Vec3::Y],
+            vec![[0, 1, 2]],
+            None,
+        )
+        .unwrap();
         assert_eq!(face_normals(&m), vec![Vec3::Z]);
         assert_eq!(face_areas(&m), vec![0.5]);
         assert!(per_vertex_normals(&m).iter().all(|n| *n == Vec3::Z));

@@ -39,9 +39,8 @@ impl VertexRegions {
     pub fn load_json(path: impl AsRef<Path>, num_vertices: usize) -> Result<Self> {
         let path = path.as_ref();
         let text = std::fs::read_to_string(path).map_err(|e| GeomError::io(path, e))?;
-        let raw: BTreeMap<String, Vec<i64>> = serde_json::from_str(&text).map_err(|e| {
-            GeomError::format(path, format!("not a {{name: [indices]}} object: {e}"))
-        })?;
+        let raw: BTreeMap<String, Vec<i64>> = serde_json::from_str(&text)
+            .map_err(|e| GeomError::format(path, format!("not a {{name: [indices]}} object: {e}")))?;
         let mut regions = Vec::with_capacity(raw.len());
         for (name, idx) in raw {
             let idx = idx

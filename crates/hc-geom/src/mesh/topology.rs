@@ -230,14 +230,8 @@ mod tests {
     /// An octahedron: closed, 6 vertices, 12 edges, 8 faces.
     fn octahedron() -> Vec<[u32; 3]> {
         vec![
-            [0, 2, 4],
-            [2, 1, 4],
-            [1, 3, 4],
-            [3, 0, 4],
-            [2, 0, 5],
-            [1, 2, 5],
-            [3, 1, 5],
-            [0, 3, 5],
+            [0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4],
+            [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5],
         ]
     }
 
@@ -247,11 +241,7 @@ mod tests {
         assert_eq!((t.num_edges, t.boundary_loops), (12, 0));
         assert!(t.is_closed() && t.is_manifold());
         assert_eq!(t.euler_characteristic, 2);
-        assert!(
-            vertex_one_rings(6, &octahedron())
-                .iter()
-                .all(|r| r.len() == 4)
-        );
+        assert!(vertex_one_rings(6, &octahedron()).iter().all(|r| r.len() == 4));
     }
 
     #[test]

@@ -83,11 +83,7 @@ impl TriMesh {
                 )));
             }
         }
-        Ok(TriMesh {
-            positions,
-            faces,
-            corner_uvs,
-        })
+        Ok(TriMesh { positions, faces, corner_uvs })
     }
 
     /// Vertex positions, `[V]`.
