@@ -130,10 +130,11 @@ fn brute_raycast(mesh: &TriMesh, o: Vec3, d: Vec3, t_max: f32) -> Option<(f32, u
     let mut best: Option<(f32, u32)> = None;
     for f in 0..mesh.num_faces() {
         let [a, b, c] = mesh.triangle(f);
-        if let Some((t, _)) = ray_triangle_intersect(o, d, a, b, c, 0.0, t_max) {
-            if t < t_max && best.is_none_or(|(bt, _)| t < bt) {
-                best = Some((t, f as u32));
-            }
+        if let Some((t, _)) = ray_triangle_intersect(o, d, a, b, c, 0.0, t_max)
+            && t < t_max
+            && best.is_none_or(|(bt, _)| t < bt)
+        {
+            best = Some((t, f as u32));
         }
     }
     best

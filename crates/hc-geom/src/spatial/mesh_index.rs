@@ -165,7 +165,12 @@ impl MeshIndex {
     /// sides counting (obvhs's BVH2 ray traversal, Möller–Trumbore per triangle).
     /// `None` on a miss, a zero or non-finite `dir`, or a non-finite `origin`.
     pub fn raycast(&self, origin: Vec3, dir: Vec3, t_max: f32) -> Option<RayHit> {
-        if !origin.is_finite() || !dir.is_finite() || dir == Vec3::ZERO || !(t_max > 0.0) {
+        if !origin.is_finite()
+            || !dir.is_finite()
+            || dir == Vec3::ZERO
+            || t_max.is_nan()
+            || t_max <= 0.0
+        {
             return None;
         }
         let ray = make_ray(origin, dir, t_max);

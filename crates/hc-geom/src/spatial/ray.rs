@@ -28,7 +28,7 @@ pub fn ray_triangle_intersect(
     let det = e1.dot(h);
     // Parallel ray or zero-area triangle: |det| relative to the vectors' sizes.
     let scale = e1.length() * e2.length() * d.length();
-    if !(det.abs() > 1e-12 * scale) {
+    if det.is_nan() || det.abs() <= 1e-12 * scale {
         return None;
     }
     let inv = 1.0 / det;

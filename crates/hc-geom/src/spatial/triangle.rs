@@ -35,8 +35,8 @@ pub fn point_triangle_dist2(p: Vec3, a: Vec3, b: Vec3, c: Vec3) -> f32 {
 fn is_degenerate(a: DVec3, b: DVec3, c: DVec3) -> bool {
     let (ab, ac) = (b - a, c - a);
     let n2 = ab.cross(ac).length_squared();
-    // `!(x > y)` so that a NaN (impossible for finite inputs) also counts as degenerate.
-    !(n2 > 1e-14 * ab.length_squared() * ac.length_squared())
+    // A NaN (impossible for finite inputs) also counts as degenerate.
+    n2.is_nan() || n2 <= 1e-14 * ab.length_squared() * ac.length_squared()
 }
 
 /// Ericson's region walk for a non-degenerate triangle (RTCD p. 141).
