@@ -55,7 +55,7 @@ impl ObvhsPointIndex {
     }
 
     fn nearest(&self, q: Vec3) -> Neighbor {
-        let (slot, dist2) = bvh_nearest(&self.bvh, q, f32::INFINITY, |s| {
+        let (slot, dist2) = bvh_nearest(&self.bvh, q, f32::INFINITY, |s, _| {
             (self.points[s as usize] - q).length_squared()
         })
         .expect("non-empty");

@@ -8,6 +8,8 @@
 use glam::{Vec3, Vec3A};
 use obvhs::aabb::Aabb;
 use obvhs::bvh2::Bvh2;
+use obvhs::fast_stack;
+use obvhs::faststack::FastStack;
 
 /// Squared distance from `p` to box `b`: `‖max(min − p, 0, p − max)‖²` (0 inside).
 #[inline(always)]
@@ -16,28 +18,42 @@ pub fn point_aabb_dist2(p: Vec3A, b: &Aabb) -> f32 {
     d.length_squared()
 }
 
-/// The primitive nearest to `q`: `(slot, dist2)` minimising `dist2_fn(slot)`, where `slot`
-/// indexes `bvh.primitive_indices` (the BVH's primitive order) and `dist2_fn` returns the
-/// exact squared distance from `q` to that primitive. `None` when the BVH is empty or no
+/// The primitive nearest to `q`: `(slot, dist2)` minimising `dist2_fn(slot, bound)`, where
+/// `slot` indexes `bvh.primitive_indices` (the BVH's primitive order) and `dist2_fn`
+/// returns the exact squared distance from `q` to that primitive, or any value `≥ bound`
+/// (the best distance so far) once it knows the primitive cannot win — a cheap early
+/// out before an expensive exact test. `None` when the BVH is empty or no
 /// primitive is closer than `max_dist2` (pass `f32::INFINITY` for no bound).
 ///
 /// Exact as long as each primitive lies inside its leaf's box: a node is skipped only
 /// when its box distance (a lower bound for everything inside) is `≥` the best so far.
-pub fn bvh_nearest<F: FnMut(u32) -> f32>(
+pub fn bvh_nearest<F: FnMut(u32, f32) -> f32>(
     bvh: &Bvh2,
     q: Vec3,
     max_dist2: f32,
     mut dist2_fn: F,
 ) -> Option<(u32, f32)> {
-    let nodes = &bvh.nodes;
-    if nodes.is_empty() {
+    if bvh.nodes.is_empty() {
         return None;
     }
-    let q = Vec3A::from(q);
+    // The stack holds at most one pending sibling per level (+1), like obvhs's own
+    // traversals: on the stack for ordinary depths, no allocation per query.
+    fast_stack!((u32, f32), (96, 192), bvh.max_depth + 2, stack, {
+        search(bvh, Vec3A::from(q), max_dist2, &mut dist2_fn, &mut stack)
+    })
+}
+
+fn search<F: FnMut(u32, f32) -> f32, S: FastStack<(u32, f32)>>(
+    bvh: &Bvh2,
+    q: Vec3A,
+    max_dist2: f32,
+    dist2_fn: &mut F,
+    stack: &mut S,
+) -> Option<(u32, f32)> {
+    let nodes = &bvh.nodes;
     let mut best: Option<(u32, f32)> = None;
     let mut best_d2 = max_dist2;
-    // (node, lower bound); depth is ≤ bvh.max_depth, so the stack rarely grows.
-    let mut stack: Vec<(u32, f32)> = Vec::with_capacity(bvh.max_depth.max(64));
+    // (node, lower bound on the distance to anything inside it)
     stack.push((0, point_aabb_dist2(q, nodes[0].aabb())));
     while let Some((id, bound)) = stack.pop() {
         if bound >= best_d2 {
@@ -46,7 +62,7 @@ pub fn bvh_nearest<F: FnMut(u32) -> f32>(
         let node = &nodes[id as usize];
         if node.is_leaf() {
             for slot in node.first_index..node.first_index + node.prim_count {
-                let d2 = dist2_fn(slot);
+                let d2 = dist2_fn(slot, best_d2);
                 if d2 < best_d2 {
                     best_d2 = d2;
                     best = Some((slot, d2));

@@ -10,7 +10,7 @@ use obvhs::bvh2::builder::build_bvh2;
 use obvhs::ray::{Ray, RayHit as ObvhsHit};
 use rayon::prelude::*;
 
-use super::bvh::bvh_nearest;
+use super::bvh::{bvh_nearest, point_aabb_dist2};
 use super::ray::ray_triangle_intersect;
 use super::triangle::{closest_point_on_triangle, point_triangle_dist2};
 use crate::error::{GeomError, Result};
@@ -136,8 +136,16 @@ impl MeshIndex {
         if !q.is_finite() {
             return ClosestPoint::NONE;
         }
-        let found = bvh_nearest(&self.bvh, q, f32::INFINITY, |slot| {
+        let qa = Vec3A::from(q);
+        let found = bvh_nearest(&self.bvh, q, f32::INFINITY, |slot, bound| {
             let [a, b, c] = self.tris[slot as usize];
+            // The triangle's own box is a lower bound: skip the exact test when it
+            // cannot beat the best so far (most candidates in a visited leaf).
+            let (a3, b3, c3) = (Vec3A::from(a), Vec3A::from(b), Vec3A::from(c));
+            let tri_box = Aabb::new(a3.min(b3).min(c3), a3.max(b3).max(c3));
+            if point_aabb_dist2(qa, &tri_box) >= bound {
+                return f32::INFINITY;
+            }
             point_triangle_dist2(q, a, b, c)
         });
         let Some((slot, _)) = found else {
