@@ -1,0 +1,437 @@
+//! Chamfer distance between point clouds from precomputed nearest-neighbour indices.
+//!
+//! For clouds `X = {x_i}` and `Y = {y_j}` with nearest neighbours `ν(i) = argmin_j ‖x_i − y_j‖`
+//! and `μ(j) = argmin_i ‖y_j − x_i‖` (found outside the graph, e.g. by
+//! [`crate::spatial`]), the per-point terms are
+//!
+//! - `d_i = ‖x_i − y_ν(i)‖²` (or `‖·‖` when not squared), likewise `d_j` for `Y → X`;
+//! - optionally the normal term `c_i = 1 − |cos(n_i, n_ν(i))|`;
+//!
+//! and the loss is, per direction, the weighted mean (or sum) over kept points, summed over
+//! the directions (Fan et al., "A point set generation network", CVPR 2017; PyTorch3D
+//! `chamfer_distance`). With the indices fixed, `∂d_i/∂x_i = 2(x_i − y_ν(i))` and the same
+//! flows into `y_ν(i)` — the gradient of `min_j ‖x_i − y_j‖²` away from ties, identical to
+//! PyTorch3D's `knn_points` backward.
+//!
+//! **Pruning** (HeadCraft's Chamfer, `headcraft-reference.md` §2): a pair is kept when
+//! `d_i² < max_dist2` and `1 − |cos| < max_normal_deviation`; pruned pairs contribute
+//! neither to the sum nor to the count of the mean. Pruning is a hard decision made on the
+//! current values (no gradient through the decision).
+//!
+//! **Batches**: `[B, N, 3]` with per-cloud lengths; padded rows are ignored. The mean is
+//! taken per cloud, then over the batch (PyTorch3D `point_reduction="mean"`,
+//! `batch_reduction="mean"`); `Sum` sums everything.
+
+use burn::tensor::{Bool, Device, Int, Tensor, TensorData};
+
+use super::Reduction;
+use crate::diff::{dtype_like, row_norm2};
+use crate::error::{GeomError, Result};
+
+/// Which directions to compute.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum ChamferDirection {
+    /// `X → Y` and `Y → X`, summed (symmetric).
+    #[default]
+    Both,
+    /// Only `X → Y` (every `x` to its nearest `y`).
+    XToY,
+    /// Only `Y → X`.
+    YToX,
+}
+
+impl ChamferDirection {
+    /// Whether `X → Y` is computed.
+    pub fn x_to_y(self) -> bool {
+        matches!(self, ChamferDirection::Both | ChamferDirection::XToY)
+    }
+    /// Whether `Y → X` is computed.
+    pub fn y_to_x(self) -> bool {
+        matches!(self, ChamferDirection::Both | ChamferDirection::YToX)
+    }
+}
+
+/// Options of [`chamfer_distance`].
+#[derive(Clone, Debug)]
+pub struct ChamferOptions {
+    /// Directions. Default both.
+    pub direction: ChamferDirection,
+    /// `true` (default): squared distances `‖·‖²`. `false`: `sqrt(‖·‖² + eps²) − eps`
+    /// (0 at coincident points, finite gradient there).
+    pub squared: bool,
+    /// Reduction over points (see the module doc). Default `Mean`.
+    pub reduction: Reduction,
+    /// Keep a pair only if its *squared* distance is `<` this. `None`: no pruning.
+    pub max_dist2: Option<f64>,
+    /// Keep a pair only if `1 − |cos(n_x, n_y)| <` this; needs normals on both clouds.
+    pub max_normal_deviation: Option<f64>,
+    /// Also compute the normal term `1 − |cos|` (needs normals on both clouds).
+    pub normal_term: bool,
+    /// Regulariser of square roots (non-squared distances, normal lengths). Default `1e-12`.
+    pub eps: f64,
+}
+
+impl Default for ChamferOptions {
+    fn default() -> Self {
+        ChamferOptions {
+            direction: ChamferDirection::Both,
+            squared: true,
+            reduction: Reduction::Mean,
+            max_dist2: None,
+            max_normal_deviation: None,
+            normal_term: false,
+            eps: 1e-12,
+        }
+    }
+}
+
+impl ChamferOptions {
+    /// HeadCraft's stage-1 Chamfer: both directions, squared, mean over kept pairs, pruned
+    /// at squared distance `max_dist2` and normal deviation `max_normal_deviation`
+    /// (HeadCraft uses 3.0 and 1.0 in its working units).
+    pub fn headcraft(max_dist2: f64, max_normal_deviation: f64) -> Self {
+        ChamferOptions {
+            max_dist2: Some(max_dist2),
+            max_normal_deviation: Some(max_normal_deviation),
+            ..Default::default()
+        }
+    }
+}
+
+/// One side of a Chamfer pair: a batch of clouds with optional lengths, normals, weights
+/// and mask.
+#[derive(Clone, Debug)]
+pub struct ChamferCloud {
+    /// `[B, N, 3]` points (padded when lengths differ).
+    pub points: Tensor<3>,
+    /// Valid points per cloud, `[B]` (each `≤ N`); `None`: all `N`.
+    pub lengths: Option<Vec<usize>>,
+    /// `[B, N, 3]` normals (any length; normalised inside), for pruning and the normal term.
+    pub normals: Option<Tensor<3>>,
+    /// `[B, N]` per-point weights (multiply the terms of this side's direction).
+    pub weights: Option<Tensor<2>>,
+    /// `[B, N]`, `true` = use the point as a source of this side's direction. Masked
+    /// points contribute nothing and get zero gradient from that direction (they can still
+    /// be the nearest neighbour of the other side's points).
+    pub mask: Option<Tensor<2, Bool>>,
+}
+
+impl ChamferCloud {
+    /// A single cloud `[N, 3]` (a batch of one).
+    pub fn single(points: Tensor<2>) -> Self {
+        Self::batch(points.unsqueeze_dim(0), None)
+    }
+
+    /// A batch `[B, N, 3]` with optional per-cloud lengths `[B]`.
+    pub fn batch(points: Tensor<3>, lengths: Option<Vec<usize>>) -> Self {
+        ChamferCloud {
+            points,
+            lengths,
+            normals: None,
+            weights: None,
+            mask: None,
+        }
+    }
+
+    /// With normals `[N, 3]` (single) — see [`Self::with_batch_normals`] for batches.
+    pub fn with_normals(mut self, normals: Tensor<2>) -> Self {
+        self.normals = Some(normals.unsqueeze_dim(0));
+        self
+    }
+
+    /// With normals `[B, N, 3]`.
+    pub fn with_batch_normals(mut self, normals: Tensor<3>) -> Self {
+        self.normals = Some(normals);
+        self
+    }
+
+    /// With per-point weights `[N]` (single cloud).
+    pub fn with_weights(mut self, weights: Tensor<1>) -> Self {
+        self.weights = Some(weights.unsqueeze_dim(0));
+        self
+    }
+
+    /// With a per-point mask `[N]` (single cloud), `true` = use.
+    pub fn with_mask(mut self, mask: Tensor<1, Bool>) -> Self {
+        self.mask = Some(mask.unsqueeze_dim(0));
+        self
+    }
+
+    fn dims(&self) -> [usize; 3] {
+        self.points.dims()
+    }
+
+    fn validate(&self, what: &str) -> Result<()> {
+        let [b, n, c] = self.dims();
+        if c != 3 {
+            return Err(GeomError::ShapeMismatch(format!(
+                "{what} points must be [B, N, 3], got [{b}, {n}, {c}]"
+            )));
+        }
+        if let Some(l) = &self.lengths {
+            if l.len() != b {
+                return Err(GeomError::ShapeMismatch(format!(
+                    "{what} has {b} clouds but {} lengths",
+                    l.len()
+                )));
+            }
+            if let Some(bad) = l.iter().find(|&&k| k > n) {
+                return Err(GeomError::InvalidArgument(format!(
+                    "{what} length {bad} exceeds the padded size {n}"
+                )));
+            }
+        }
+        if let Some(nr) = &self.normals
+            && nr.dims() != [b, n, 3]
+        {
+            return Err(GeomError::ShapeMismatch(format!(
+                "{what} normals are {:?}, points [{b}, {n}, 3]",
+                nr.dims()
+            )));
+        }
+        if let Some(w) = &self.weights
+            && w.dims() != [b, n]
+        {
+            return Err(GeomError::ShapeMismatch(format!(
+                "{what} weights are {:?}, expected [{b}, {n}]",
+                w.dims()
+            )));
+        }
+        if let Some(m) = &self.mask
+            && m.dims() != [b, n]
+        {
+            return Err(GeomError::ShapeMismatch(format!(
+                "{what} mask is {:?}, expected [{b}, {n}]",
+                m.dims()
+            )));
+        }
+        Ok(())
+    }
+
+    /// `[B, N]` float: 1 on valid (unpadded, unmasked) points times the weights.
+    fn source_weights(&self) -> Tensor<2> {
+        let [b, n, _] = self.dims();
+        let p = &self.points;
+        let mut w = match &self.lengths {
+            Some(l) => {
+                let v: Vec<f64> = (0..b)
+                    .flat_map(|bi| (0..n).map(move |i| f64::from(u8::from(i < l[bi]))))
+                    .collect();
+                crate::tensor::floats_to_tensor(v, [b, n], &p.device(), p.dtype())
+            }
+            None => Tensor::ones([b, n], (&p.device(), p.dtype())),
+        };
+        if let Some(m) = &self.mask {
+            w = w.clone().mask_where(m.clone().bool_not(), w.zeros_like());
+        }
+        if let Some(ws) = &self.weights {
+            w = w * dtype_like(ws.clone(), p);
+        }
+        w
+    }
+}
+
+/// The per-point terms of one direction.
+#[derive(Clone, Debug)]
+pub struct ChamferSide {
+    /// `[B, N]` distances to the nearest neighbour (squared or not), before weighting.
+    pub distance: Tensor<2>,
+    /// `[B, N]` normal terms `1 − |cos|`, when requested.
+    pub normal: Option<Tensor<2>>,
+    /// `[B, N]` effective weights: the point's weight × validity × mask × kept-by-pruning.
+    pub weight: Tensor<2>,
+}
+
+/// What [`chamfer_distance`] returns.
+#[derive(Clone, Debug)]
+pub struct ChamferOutput {
+    /// `[1]`: the reduced distance, summed over the computed directions (`None` for
+    /// `Reduction::None`; then read the sides).
+    pub loss: Option<Tensor<1>>,
+    /// `[1]`: the reduced normal term, when requested and reduced.
+    pub loss_normals: Option<Tensor<1>>,
+    /// Per-point terms of `X → Y`, when computed.
+    pub x_to_y: Option<ChamferSide>,
+    /// Per-point terms of `Y → X`, when computed.
+    pub y_to_x: Option<ChamferSide>,
+}
+
+/// Chamfer distance between `x` and `y` given nearest-neighbour indices.
+///
+/// - `x`: `[B, N, 3]` cloud (with optional lengths / normals / weights / mask), `y`: `[B, M, 3]`.
+/// - `nn_x`: `[B, N]` int, for every `x` point the index (within its cloud, `< M_b`) of its
+///   nearest `y` point; needed when `X → Y` is computed. Padded rows must hold a valid
+///   index (e.g. 0). `nn_y`: `[B, M]`, likewise for `Y → X`.
+///
+/// Returns the reduced loss and the per-point terms (see [`ChamferOutput`]); the module doc
+/// has the maths. Errors on inconsistent shapes, out-of-range indices, or pruning by
+/// normals without normals.
+pub fn chamfer_distance(
+    x: &ChamferCloud,
+    y: &ChamferCloud,
+    nn_x: Option<&Tensor<2, Int>>,
+    nn_y: Option<&Tensor<2, Int>>,
+    options: &ChamferOptions,
+) -> Result<ChamferOutput> {
+    x.validate("chamfer x")?;
+    y.validate("chamfer y")?;
+    let [bx, _, _] = x.dims();
+    let [by, _, _] = y.dims();
+    if bx != by {
+        return Err(GeomError::ShapeMismatch(format!(
+            "chamfer x has {bx} clouds, y has {by}"
+        )));
+    }
+    let needs_normals = options.normal_term || options.max_normal_deviation.is_some();
+    if needs_normals && (x.normals.is_none() || y.normals.is_none()) {
+        return Err(GeomError::InvalidArgument(
+            "chamfer normal term / normal pruning needs normals on both clouds".into(),
+        ));
+    }
+    let side = |src: &ChamferCloud, dst: &ChamferCloud, nn: Option<&Tensor<2, Int>>, name: &str| {
+        let nn = nn.ok_or_else(|| {
+            GeomError::InvalidArgument(format!(
+                "chamfer {name} needs its nearest-neighbour indices"
+            ))
+        })?;
+        one_direction(src, dst, nn, options, name)
+    };
+    let x_to_y = if options.direction.x_to_y() {
+        Some(side(x, y, nn_x, "x → y")?)
+    } else {
+        None
+    };
+    let y_to_x = if options.direction.y_to_x() {
+        Some(side(y, x, nn_y, "y → x")?)
+    } else {
+        None
+    };
+    let sides: Vec<&ChamferSide> = x_to_y.iter().chain(y_to_x.iter()).collect();
+    let sum_over = |get: &dyn Fn(&ChamferSide) -> Option<Tensor<2>>| -> Option<Tensor<1>> {
+        sides
+            .iter()
+            .filter_map(|s| get(s).map(|v| reduce_side(v, s.weight.clone(), options.reduction)))
+            .reduce(|a, b| a + b)
+    };
+    let (loss, loss_normals) = if options.reduction == Reduction::None {
+        (None, None)
+    } else {
+        (
+            sum_over(&|s| Some(s.distance.clone())),
+            if options.normal_term {
+                sum_over(&|s| s.normal.clone())
+            } else {
+                None
+            },
+        )
+    };
+    Ok(ChamferOutput {
+        loss,
+        loss_normals,
+        x_to_y,
+        y_to_x,
+    })
+}
+
+/// Per-cloud weighted mean then batch mean (`Mean`), or the weighted total (`Sum`).
+fn reduce_side(values: Tensor<2>, weight: Tensor<2>, reduction: Reduction) -> Tensor<1> {
+    let [b, _] = values.dims();
+    let weighted = values * weight.clone();
+    match reduction {
+        Reduction::Sum | Reduction::None => weighted.sum(),
+        Reduction::Mean => {
+            let per_cloud = weighted.sum_dim(1) / weight.sum_dim(1).clamp_min(1e-30);
+            per_cloud.sum().div_scalar(b.max(1) as f64)
+        }
+    }
+}
+
+fn one_direction(
+    src: &ChamferCloud,
+    dst: &ChamferCloud,
+    nn: &Tensor<2, Int>,
+    options: &ChamferOptions,
+    name: &str,
+) -> Result<ChamferSide> {
+    let [b, n, _] = src.dims();
+    let [_, m, _] = dst.dims();
+    if nn.dims() != [b, n] {
+        return Err(GeomError::ShapeMismatch(format!(
+            "chamfer {name} indices are {:?}, expected [{b}, {n}]",
+            nn.dims()
+        )));
+    }
+    check_index_range(nn, m, name)?;
+    let flat = flat_indices(nn, m, &src.points.device());
+    let gather =
+        |t: &Tensor<3>| -> Tensor<2> { t.clone().reshape([b * m, 3]).select(0, flat.clone()) };
+    let p = src.points.clone().reshape([b * n, 3]);
+    let q = dtype_like(gather(&dst.points), &p);
+    let d2 = row_norm2(p.clone() - q); // [B·N, 1]
+    let distance = if options.squared {
+        d2.clone()
+    } else {
+        let e = options.eps;
+        d2.clone().add_scalar(e * e).sqrt().sub_scalar(e)
+    };
+    let mut weight = src.source_weights().reshape([b * n, 1]);
+    if let Some(t) = options.max_dist2 {
+        let keep = d2.clone().detach().lower_elem(t);
+        weight = weight
+            .clone()
+            .mask_where(keep.bool_not(), weight.zeros_like());
+    }
+    let mut normal = None;
+    if let (Some(ns), Some(nd)) = (&src.normals, &dst.normals) {
+        let a = ns.clone().reshape([b * n, 3]);
+        let c = dtype_like(gather(nd), &a);
+        let e2 = options.eps * options.eps;
+        let denom =
+            (row_norm2(a.clone()).add_scalar(e2) * row_norm2(c.clone()).add_scalar(e2)).sqrt();
+        let dev = ((a * c).sum_dim(1) / denom).abs().neg().add_scalar(1.0);
+        if let Some(t) = options.max_normal_deviation {
+            let keep = dev.clone().detach().lower_elem(t);
+            weight = weight
+                .clone()
+                .mask_where(keep.bool_not(), weight.zeros_like());
+        }
+        if options.normal_term {
+            normal = Some(dev.reshape([b, n]));
+        }
+    }
+    Ok(ChamferSide {
+        distance: distance.reshape([b, n]),
+        normal,
+        weight: weight.reshape([b, n]),
+    })
+}
+
+/// `[B, N]` per-cloud indices into `[B, M]` rows → flat `[B·N]` indices into `[B·M]` rows.
+fn flat_indices(nn: &Tensor<2, Int>, m: usize, device: &Device) -> Tensor<1, Int> {
+    let [b, n] = nn.dims();
+    if b == 1 {
+        return nn.clone().reshape([n]);
+    }
+    let offsets: Vec<i64> = (0..b as i64).map(|i| i * m as i64).collect();
+    let offsets = Tensor::<1, Int>::from_data(TensorData::new(offsets, [b]), device);
+    (nn.clone() + offsets.unsqueeze_dim(1)).reshape([b * n])
+}
+
+fn check_index_range(nn: &Tensor<2, Int>, m: usize, name: &str) -> Result<()> {
+    if nn.dims()[1] == 0 {
+        return Ok(());
+    }
+    let read = |t: Tensor<1, Int>| {
+        t.try_into_scalar::<i64>().map_err(|e| {
+            GeomError::InvalidArgument(format!("chamfer {name} index readback failed: {e:?}"))
+        })
+    };
+    let lo = read(nn.clone().min())?;
+    let hi = read(nn.clone().max())?;
+    if lo < 0 || hi >= m as i64 {
+        return Err(GeomError::InvalidArgument(format!(
+            "chamfer {name} indices span [{lo}, {hi}] but the other cloud has {m} points"
+        )));
+    }
+    Ok(())
+}
