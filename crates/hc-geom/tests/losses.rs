@@ -592,3 +592,34 @@ fn flame_template_operators() {
         assert!((*a - b).length() < 1e-4);
     }
 }
+
+/// The square-root guards: at `D = 0` (HeadCraft's initialisation) and at coincident
+/// Chamfer points the gradients are finite (zero), not NaN.
+#[test]
+fn gradients_are_finite_at_zero() {
+    let d = dev();
+    let m = grid(4, 0.2, 8, |x, y| x * y);
+    let v = m.num_vertices();
+    let lap = UniformLaplacian::new(v, m.faces(), &d).unwrap();
+    let zero = t2(&vec![Vec3::ZERO; v], &d).require_grad();
+    let l = laplacian_loss_headcraft(&zero, &lap, 1e-12).unwrap()
+        + laplacian_loss_uniform(&zero, &lap, Reduction::Mean, 1e-12).unwrap();
+    let g = tensor_to_f32(zero.grad(&l.backward()).unwrap()).unwrap();
+    assert!(g.iter().all(|v| v.is_finite() && *v == 0.0), "{g:?}");
+    let x = t2(m.positions(), &d).require_grad();
+    let o = ChamferOptions {
+        squared: false,
+        ..Default::default()
+    };
+    let same = nn(m.positions(), m.positions(), &d);
+    let out = chamfer_distance(
+        &ChamferCloud::single(x.clone()),
+        &ChamferCloud::single(t2(m.positions(), &d)),
+        Some(&same),
+        Some(&same),
+        &o,
+    )
+    .unwrap();
+    let g = tensor_to_f32(x.grad(&out.loss.unwrap().backward()).unwrap()).unwrap();
+    assert!(g.iter().all(|v| v.is_finite()), "{g:?}");
+}
