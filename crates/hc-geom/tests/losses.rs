@@ -623,3 +623,81 @@ fn gradients_are_finite_at_zero() {
     let g = tensor_to_f32(x.grad(&out.loss.unwrap().backward()).unwrap()).unwrap();
     assert!(g.iter().all(|v| v.is_finite()), "{g:?}");
 }
+
+/// The search-backed entry points agree with brute-force correspondences.
+#[test]
+fn chamfer_target_and_surfaces_match_brute_force() {
+    use hc_geom::loss::{ChamferTarget, FixedSurface, MovingSurface};
+    let d = dev();
+    let mut rng = StdRng::seed_from_u64(21);
+    let (a, b) = (cloud(300, &mut rng), cloud(250, &mut rng));
+    let target = ChamferTarget::new(&b, None, &d).unwrap();
+    let o = ChamferOptions::default();
+    // Two calls on one target (the index is kept) with different moving clouds.
+    for moving in [a.clone(), a.iter().map(|p| *p * 0.5).collect::<Vec<_>>()] {
+        let got = scalar(
+            target
+                .chamfer(&ChamferCloud::single(t2(&moving, &d)), &o)
+                .unwrap()
+                .loss
+                .unwrap(),
+        );
+        let want = chamfer(&moving, &b, &o, &d);
+        assert!((got - want).abs() <= 1e-6 * want, "{got} vs {want}");
+    }
+    let (fwd, bwd) = target.correspondences(&a, ChamferDirection::XToY).unwrap();
+    assert!(bwd.is_none());
+    assert_eq!(
+        fwd.unwrap()
+            .iter()
+            .map(|&i| i64::from(i))
+            .collect::<Vec<_>>(),
+        brute_nn(&a, &b)
+    );
+    assert!(ChamferTarget::new(&[], None, &d).is_err());
+
+    // Points to a fixed mesh: distance to the closest face, checked against all faces.
+    let m = grid(5, 0.2, 4, |x, y| 0.3 * (x * 4.0).sin() * y);
+    let surf = FixedSurface::new(&m).unwrap();
+    let pts: Vec<Vec3> = (0..40)
+        .map(|_| {
+            Vec3::new(
+                rng.random_range(-0.2..1.2),
+                rng.random_range(-0.2..1.2),
+                rng.random_range(-0.5..0.5),
+            )
+        })
+        .collect();
+    let out = surf
+        .distances(&t2(&pts, &d), None, Reduction::None)
+        .unwrap();
+    let per = tensor_to_f32(out.distance).unwrap();
+    for (i, p) in pts.iter().enumerate() {
+        let best = (0..m.num_faces())
+            .map(|f| {
+                let [a, b, c] = m.triangle(f);
+                hc_geom::spatial::point_triangle_dist2(*p, a, b, c)
+            })
+            .fold(f32::INFINITY, f32::min);
+        assert!(
+            (per[i] - best).abs() <= 1e-5 * best.max(1e-3),
+            "point {i}: {} vs {best}",
+            per[i]
+        );
+        let [a, b, c] = m.triangle(out.faces[i] as usize);
+        let w = out.bary[i];
+        assert!(
+            ((w[0] * a + w[1] * b + w[2] * c).distance_squared(*p) - best).abs()
+                <= 1e-5 * best.max(1e-3)
+        );
+    }
+    // Fixed samples to a moving mesh: same numbers with the roles swapped.
+    let moving = MovingSurface::new(&m, &d).unwrap();
+    let out2 = moving
+        .distances(&pts, &t2(m.positions(), &d), None, Reduction::None)
+        .unwrap();
+    let per2 = tensor_to_f32(out2.distance).unwrap();
+    for (x, y) in per.iter().zip(&per2) {
+        assert!((x - y).abs() <= 1e-5 * x.max(1e-3));
+    }
+}

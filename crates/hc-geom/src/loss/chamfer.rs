@@ -435,3 +435,113 @@ fn check_index_range(nn: &Tensor<2, Int>, m: usize, name: &str) -> Result<()> {
     }
     Ok(())
 }
+
+/// Nearest-neighbour indices of the two directions: (`X → Y` `[N]`, `Y → X` `[M]`), each
+/// present when its direction is computed.
+pub type Correspondences = (Option<Vec<u32>>, Option<Vec<u32>>);
+
+/// A fixed Chamfer target (the scan): its k-d tree is built once and kept between calls;
+/// the moving side is re-indexed on every call (its points change each step).
+pub struct ChamferTarget {
+    index: crate::spatial::PointIndex,
+    cloud: ChamferCloud,
+}
+
+impl ChamferTarget {
+    /// Index `points` (`[M]`) with optional `normals` (`[M]`) and upload them to `device`
+    /// in its default float dtype.
+    pub fn new(
+        points: &[glam::Vec3],
+        normals: Option<&[glam::Vec3]>,
+        device: &Device,
+    ) -> Result<Self> {
+        let dtype = crate::backend::default_float_dtype(device);
+        let index = crate::spatial::PointIndex::build(points)?;
+        let mut cloud =
+            ChamferCloud::single(crate::tensor::points_to_tensor(points, device, dtype));
+        if let Some(n) = normals {
+            if n.len() != points.len() {
+                return Err(GeomError::ShapeMismatch(format!(
+                    "chamfer target has {} points but {} normals",
+                    points.len(),
+                    n.len()
+                )));
+            }
+            cloud = cloud.with_normals(crate::tensor::points_to_tensor(n, device, dtype));
+        }
+        Ok(ChamferTarget { index, cloud })
+    }
+
+    /// `M`.
+    pub fn len(&self) -> usize {
+        self.index.len()
+    }
+
+    /// Whether the target is empty (never: building refuses empty clouds).
+    pub fn is_empty(&self) -> bool {
+        self.index.is_empty()
+    }
+
+    /// The target as a [`ChamferCloud`] (`[1, M, 3]`).
+    pub fn cloud(&self) -> &ChamferCloud {
+        &self.cloud
+    }
+
+    /// Nearest-neighbour indices for the requested directions: for every `moving` point its
+    /// nearest target point (`X → Y`, through the kept index) and for every target point its
+    /// nearest moving point (`Y → X`, through an index built on `moving` now). Both searches
+    /// run in parallel.
+    pub fn correspondences(
+        &self,
+        moving: &[glam::Vec3],
+        direction: ChamferDirection,
+    ) -> Result<Correspondences> {
+        let forward = || {
+            direction.x_to_y().then(|| {
+                self.index
+                    .nearest_batch(moving)
+                    .into_iter()
+                    .map(|n| n.index)
+                    .collect::<Vec<u32>>()
+            })
+        };
+        let backward = || -> Result<Option<Vec<u32>>> {
+            if !direction.y_to_x() {
+                return Ok(None);
+            }
+            let moving_index = crate::spatial::PointIndex::build(moving)?;
+            Ok(Some(
+                moving_index
+                    .nearest_batch(self.index.points())
+                    .into_iter()
+                    .map(|n| n.index)
+                    .collect(),
+            ))
+        };
+        let (f, b) = rayon::join(forward, backward);
+        Ok((f, b?))
+    }
+
+    /// Chamfer distance between a single moving cloud `x` (`[1, N, 3]`, e.g.
+    /// [`ChamferCloud::single`], with optional normals / weights / mask) and this target:
+    /// reads `x` back, searches (see [`Self::correspondences`]), then builds the graph of
+    /// [`chamfer_distance`]. Errors if `x` is a batch or normals are needed but missing.
+    pub fn chamfer(&self, x: &ChamferCloud, options: &ChamferOptions) -> Result<ChamferOutput> {
+        let [b, n, _] = x.dims();
+        if b != 1 || x.lengths.is_some() {
+            return Err(GeomError::InvalidArgument(format!(
+                "a chamfer target takes one unpadded moving cloud, got a batch of {b}"
+            )));
+        }
+        let moving = crate::tensor::tensor_to_points(x.points.clone().reshape([n, 3]))?;
+        let (fwd, bwd) = self.correspondences(&moving, options.direction)?;
+        let device = x.points.device();
+        let to_tensor = |v: Vec<u32>| -> Tensor<2, Int> {
+            let len = v.len();
+            crate::tensor::indices_to_tensor(&v, &device).reshape([1, len])
+        };
+        let fwd = fwd.map(to_tensor);
+        let bwd = bwd.map(to_tensor);
+        chamfer_distance(x, &self.cloud, fwd.as_ref(), bwd.as_ref(), options)
+    }
+}

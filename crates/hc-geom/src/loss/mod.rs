@@ -16,12 +16,16 @@ pub mod normal_consistency;
 pub mod point_to_surface;
 
 pub use chamfer::{
-    ChamferCloud, ChamferDirection, ChamferOptions, ChamferOutput, ChamferSide, chamfer_distance,
+    ChamferCloud, ChamferDirection, ChamferOptions, ChamferOutput, ChamferSide, ChamferTarget,
+    Correspondences, chamfer_distance,
 };
 pub use edge::{MeshEdges, edge_length_loss, edge_loss_headcraft};
 pub use laplacian::{laplacian_loss_cotan, laplacian_loss_headcraft, laplacian_loss_uniform};
 pub use normal_consistency::{FacePairs, normal_consistency_loss};
-pub use point_to_surface::{point_to_fixed_surface_distance, samples_to_moving_surface_distance};
+pub use point_to_surface::{
+    FixedSurface, MovingSurface, SurfaceDistances, point_to_fixed_surface_distance,
+    samples_to_moving_surface_distance,
+};
 
 use burn::tensor::Tensor;
 

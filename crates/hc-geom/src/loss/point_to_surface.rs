@@ -88,3 +88,106 @@ pub fn samples_to_moving_surface_distance(
         reduction,
     ))
 }
+
+/// Per-point distances with the discrete choices behind them.
+#[derive(Clone, Debug)]
+pub struct SurfaceDistances {
+    /// `[N]` per-point squared distances (`Reduction::None`) or the reduced `[1]`.
+    pub distance: Tensor<1>,
+    /// The closest face of every point, `[N]`.
+    pub faces: Vec<u32>,
+    /// Barycentrics of the closest point in its face, `[N]`.
+    pub bary: Vec<[f32; 3]>,
+}
+
+/// A fixed mesh (e.g. the scan) with its BVH kept between calls, for distances from moving
+/// points to it.
+pub struct FixedSurface {
+    index: crate::spatial::MeshIndex,
+}
+
+impl FixedSurface {
+    /// Index `mesh` once.
+    pub fn new(mesh: &crate::mesh::TriMesh) -> Result<Self> {
+        Ok(FixedSurface {
+            index: crate::spatial::MeshIndex::build(mesh)?,
+        })
+    }
+
+    /// Squared distances from `x` (`[N, 3]`, moving) to the surface: reads `x` back, finds
+    /// the closest points, and builds [`point_to_fixed_surface_distance`] on them.
+    pub fn distances(
+        &self,
+        x: &Tensor<2>,
+        weights: Option<Tensor<1>>,
+        reduction: Reduction,
+    ) -> Result<SurfaceDistances> {
+        let pts = crate::tensor::tensor_to_points(x.clone())?;
+        let hits = self.index.closest_points(&pts);
+        let closest: Vec<glam::Vec3> = hits.iter().map(|h| h.point).collect();
+        let c = crate::tensor::points_to_tensor(&closest, &x.device(), x.dtype());
+        Ok(SurfaceDistances {
+            distance: point_to_fixed_surface_distance(x, &c, weights, reduction)?,
+            faces: hits.iter().map(|h| h.face).collect(),
+            bary: hits.iter().map(|h| h.bary).collect(),
+        })
+    }
+}
+
+/// A moving mesh (a template being fitted) for distances from fixed samples to it: the
+/// topology's index tensors are kept, the BVH is rebuilt from the current positions on
+/// every call.
+pub struct MovingSurface {
+    template: crate::mesh::TriMesh,
+    faces: FaceIndices,
+}
+
+impl MovingSurface {
+    /// Keep `template`'s topology (its positions are replaced on every call).
+    pub fn new(template: &crate::mesh::TriMesh, device: &burn::tensor::Device) -> Result<Self> {
+        Ok(MovingSurface {
+            faces: FaceIndices::new(template.num_vertices(), template.faces(), device)?,
+            template: template.clone(),
+        })
+    }
+
+    /// Squared distances from `samples` (`[S]`, fixed) to the mesh with vertices
+    /// `vertices` (`[V, 3]`, moving): closest face + barycentrics on the current mesh, then
+    /// [`samples_to_moving_surface_distance`] (differentiable in `vertices`).
+    pub fn distances(
+        &self,
+        samples: &[glam::Vec3],
+        vertices: &Tensor<2>,
+        weights: Option<Tensor<1>>,
+        reduction: Reduction,
+    ) -> Result<SurfaceDistances> {
+        let current = self
+            .template
+            .with_positions(crate::tensor::tensor_to_points(vertices.clone())?)?;
+        let hits = crate::spatial::MeshIndex::build(&current)?.closest_points(samples);
+        let device = vertices.device();
+        let s = crate::tensor::points_to_tensor(samples, &device, vertices.dtype());
+        let faces: Vec<u32> = hits.iter().map(|h| h.face).collect();
+        let bary: Vec<[f32; 3]> = hits.iter().map(|h| h.bary).collect();
+        let ids = crate::tensor::indices_to_tensor(&faces, &device);
+        let b = crate::tensor::floats_to_tensor(
+            bary.iter().flat_map(|w| w.map(f64::from)).collect(),
+            [bary.len(), 3],
+            &device,
+            vertices.dtype(),
+        );
+        Ok(SurfaceDistances {
+            distance: samples_to_moving_surface_distance(
+                &s,
+                vertices,
+                &self.faces,
+                &ids,
+                &b,
+                weights,
+                reduction,
+            )?,
+            faces,
+            bary,
+        })
+    }
+}
