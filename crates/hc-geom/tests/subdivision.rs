@@ -844,3 +844,52 @@ fn flame_sample_adaptive_matches_the_headcraft_vertex_count() {
     let again = s.operator.apply(m.positions()).unwrap();
     assert_close(&again, s.mesh.positions(), 1e-4, "FLAME adaptive operator");
 }
+
+#[test]
+fn flame_regions_carry_through_the_adaptive_subdivision() {
+    let Some(dir) =
+        hc_geom::testdata::flame_dir_or_skip(env!("CARGO_MANIFEST_DIR"), "flame_regions")
+    else {
+        return;
+    };
+    let m = load_binary_ply(&dir.join("sample_flame.ply"))
+        .map_positions(|p| p * 30.0)
+        .unwrap();
+    let regions =
+        VertexRegions::load_json(dir.join("flame_regions.json"), m.num_vertices()).unwrap();
+    let s = subdivide(&m, &SubdivisionParams::HEADCRAFT).unwrap();
+    let fine = s.operator.carry_regions(&regions).unwrap();
+    // Reference: the documented rule (a new vertex joins when both endpoints of its edge
+    // are members) evaluated directly, step by step, on plain masks.
+    for (name, coarse_idx) in regions.iter() {
+        let mut member = vec![false; s.mesh.num_vertices()];
+        for &i in coarse_idx {
+            member[i as usize] = true;
+        }
+        for step in s.operator.steps() {
+            for (k, &[a, b]) in step.parents.iter().enumerate() {
+                member[step.first_new as usize + k] = member[a as usize] && member[b as usize];
+            }
+        }
+        let expect: Vec<u32> = (0..member.len() as u32)
+            .filter(|&i| member[i as usize])
+            .collect();
+        let got = fine.get(name).unwrap();
+        assert_eq!(got, &expect[..], "{name}");
+        assert_eq!(
+            &got[..coarse_idx.len()],
+            coarse_idx,
+            "{name}: coarse members kept"
+        );
+        if coarse_idx.len() > 100 {
+            assert!(got.len() > coarse_idx.len(), "{name} did not grow");
+        }
+    }
+    println!(
+        "FLAME regions after adaptive subdivision: {}",
+        fine.iter()
+            .map(|(n, i)| format!("{n} {}", i.len()))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+}
