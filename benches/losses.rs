@@ -107,13 +107,73 @@ fn bench_chamfer(c: &mut Criterion) {
     }
 }
 
+/// The level-2 FLAME template (uniform Modified Butterfly ×2 of `flame_uv_mod.obj`, ≈80K
+/// vertices) when `../shared/data/flame` is present, else a UV sphere of the same size.
+fn registration_template() -> (Vec<Vec3>, Vec<[u32; 3]>, &'static str) {
+    let flame = hc_geom::testdata::flame_dir(env!("CARGO_MANIFEST_DIR"))
+        .and_then(|dir| std::fs::read_to_string(dir.join("flame_uv_mod.obj")).ok())
+        .and_then(|text| {
+            let (mut p, mut f) = (Vec::new(), Vec::new());
+            for line in text.lines() {
+                let mut it = line.split_whitespace();
+                match it.next() {
+                    Some("v") => {
+                        let c: Vec<f32> = it.take(3).filter_map(|s| s.parse().ok()).collect();
+                        p.push(Vec3::from_slice(&c));
+                    }
+                    Some("f") => {
+                        let idx: Vec<u32> = it
+                            .take(3)
+                            .filter_map(|c| c.split('/').next()?.parse::<u32>().ok())
+                            .collect();
+                        f.push([idx[0] - 1, idx[1] - 1, idx[2] - 1]);
+                    }
+                    _ => {}
+                }
+            }
+            let mesh = hc_geom::TriMesh::new(p, f, None).ok()?;
+            hc_geom::subdiv::butterfly_uniform(&mesh, 2).ok()
+        });
+    match flame {
+        Some(sub) => {
+            let (p, f, _) = sub.mesh.into_parts();
+            (p, f, "FLAME level 2")
+        }
+        // 283 × 283 = 80 089 vertices, the size of the level-2 FLAME template.
+        None => {
+            let (p, f) = uv_sphere(283, 283);
+            (p, f, "UV sphere (no FLAME data)")
+        }
+    }
+}
+
 fn bench_registration(c: &mut Criterion) {
     let device = cpu_autodiff();
-    // 283 × 283 = 80 089 vertices, the size of the level-2 FLAME template (≈80K).
-    let (template, faces) = uv_sphere(283, 283);
+    let (template, faces, source) = registration_template();
+    eprintln!(
+        "registration_80k template: {source}, {} vertices, {} faces",
+        template.len(),
+        faces.len()
+    );
+    // The scan: 100K points near the template surface (random face points + noise).
+    let mut rng = StdRng::seed_from_u64(3);
+    let scale = template.iter().fold(0.0f32, |m, p| m.max(p.length()));
+    let (scan, scan_normals): (Vec<Vec3>, Vec<Vec3>) = (0..100_000)
+        .map(|_| {
+            let f = faces[rng.random_range(0..faces.len())];
+            let (u, w) = (rng.random_range(0.0..1.0f32), rng.random_range(0.0..1.0f32));
+            let (u, w) = if u + w > 1.0 {
+                (1.0 - u, 1.0 - w)
+            } else {
+                (u, w)
+            };
+            let [a, b, cc] = f.map(|i| template[i as usize]);
+            let noise = Vec3::splat(rng.random_range(-0.005..0.005) * scale);
+            let normal = (b - a).cross(cc - a).normalize_or(Vec3::Z);
+            (a + u * (b - a) + w * (cc - a) + noise, normal)
+        })
+        .unzip();
     let v = template.len();
-    let scan = sphere_cloud(100_000, 3);
-    let scan_normals: Vec<Vec3> = scan.iter().map(|p| p.normalize()).collect();
     let target = ChamferTarget::new(&scan, Some(&scan_normals), &device).unwrap();
     let fi = FaceIndices::new(v, &faces, &device).unwrap();
     let lap = UniformLaplacian::new(v, &faces, &device).unwrap();
