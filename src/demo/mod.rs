@@ -143,39 +143,71 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
 
     let gt_index = MeshIndex::build(&scene.ground_truth)?;
     let region = |m: &hc_geom::TriMesh| -> Vec<Vec3> {
-        m.positions().iter().zip(&free).filter(|(_, f)| **f).map(|(p, _)| *p).collect()
+        m.positions()
+            .iter()
+            .zip(&free)
+            .filter(|(_, f)| **f)
+            .map(|(p, _)| *p)
+            .collect()
     };
     let error_before = surface_error(&gt_index, &region(&scene.template));
     let error_after = surface_error(&gt_index, &region(&fit.registered));
 
     write_obj(out.join("template.obj"), &scene.template)?;
-    write_ply(out.join("ground_truth.ply"), &scene.ground_truth, PlyEncoding::BinaryLittleEndian)?;
+    write_ply(
+        out.join("ground_truth.ply"),
+        &scene.ground_truth,
+        PlyEncoding::BinaryLittleEndian,
+    )?;
     write_point_cloud(
         out.join("scan.ply"),
         &PointCloud::new(scene.scan_points.clone(), Some(scene.scan_normals.clone()))?,
     )?;
-    write_ply(out.join("registered.ply"), &fit.registered, PlyEncoding::BinaryLittleEndian)?;
+    write_ply(
+        out.join("registered.ply"),
+        &fit.registered,
+        PlyEncoding::BinaryLittleEndian,
+    )?;
     let flat: Vec<f32> = fit.offsets.iter().flat_map(|d| d.to_array()).collect();
     let offsets = ndarray::ArrayD::from_shape_vec(vec![fit.offsets.len(), 3], flat)
         .context("offsets array")?;
     write_npy(out.join("offsets.npy"), &offsets)?;
     let mut csv = String::from("iteration,total,chamfer,edge,laplacian\n");
     for r in &fit.history {
-        csv += &format!("{},{},{},{},{}\n", r.iteration, r.total, r.chamfer, r.edge, r.laplacian);
+        csv += &format!(
+            "{},{},{},{},{}\n",
+            r.iteration, r.total, r.chamfer, r.edge, r.laplacian
+        );
     }
     hc_geom::io::write_atomic(out.join("loss.csv"), csv.as_bytes())?;
     let col = |f: fn(&hc_optim::register::LossRecord) -> f64| -> Vec<f64> {
         fit.history.iter().map(f).collect()
     };
-    let (total, chamfer, edge, lap) =
-        (col(|r| r.total), col(|r| r.chamfer), col(|r| r.edge), col(|r| r.laplacian));
+    let (total, chamfer, edge, lap) = (
+        col(|r| r.total),
+        col(|r| r.chamfer),
+        col(|r| r.edge),
+        col(|r| r.laplacian),
+    );
     line_plot_png(
         out.join("loss.png"),
         &[
-            Series { values: &total, rgb: [0, 0, 0] },
-            Series { values: &chamfer, rgb: [200, 40, 40] },
-            Series { values: &edge, rgb: [40, 120, 200] },
-            Series { values: &lap, rgb: [40, 160, 60] },
+            Series {
+                values: &total,
+                rgb: [0, 0, 0],
+            },
+            Series {
+                values: &chamfer,
+                rgb: [200, 40, 40],
+            },
+            Series {
+                values: &edge,
+                rgb: [40, 120, 200],
+            },
+            Series {
+                values: &lap,
+                rgb: [40, 160, 60],
+            },
         ],
         640,
         360,
@@ -193,7 +225,11 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         loss_last: fit.history.last().map_or(0.0, |r| r.total),
         error_before,
         error_after,
-        stages_run: vec!["synthetic scan", "butterfly subdivision", "stage-1 registration"],
+        stages_run: vec![
+            "synthetic scan",
+            "butterfly subdivision",
+            "stage-1 registration",
+        ],
         stages_pending: vec![
             "procedural head model",
             "stage-2 registration",

@@ -7,8 +7,8 @@
 //! sample of a much finer ground-truth mesh (so it shares no topology with the template).
 
 use glam::Vec3;
-use hc_geom::mesh::primitives::icosphere;
 use hc_geom::mesh::per_vertex_normals;
+use hc_geom::mesh::primitives::icosphere;
 use hc_geom::sampling::sample_surface;
 use hc_geom::subdiv::butterfly_uniform;
 use hc_geom::{Result, TriMesh};
@@ -76,5 +76,10 @@ pub fn build(scan_points: usize, seed: u64) -> Result<Scene> {
         points.push(*p + jitter);
         normals.push(*n);
     }
-    Ok(Scene { template, ground_truth, scan_points: points, scan_normals: normals })
+    Ok(Scene {
+        template,
+        ground_truth,
+        scan_points: points,
+        scan_normals: normals,
+    })
 }

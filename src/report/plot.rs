@@ -23,12 +23,28 @@ pub fn line_plot_png(
     let (w, h) = (width.max(16) as i64, height.max(16) as i64);
     let mut px = vec![255u16; (w * h * 3) as usize];
     let margin = 8i64;
-    let tf = |v: f64| if log_y { (v > 0.0).then(|| v.log10()) } else { v.is_finite().then_some(v) };
-    let ys: Vec<f64> = series.iter().flat_map(|s| s.values.iter().filter_map(|&v| tf(v))).collect();
+    let tf = |v: f64| {
+        if log_y {
+            (v > 0.0).then(|| v.log10())
+        } else {
+            v.is_finite().then_some(v)
+        }
+    };
+    let ys: Vec<f64> = series
+        .iter()
+        .flat_map(|s| s.values.iter().filter_map(|&v| tf(v)))
+        .collect();
     let (lo, hi) = ys
         .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &y| (a.min(y), b.max(y)));
-    let n = series.iter().map(|s| s.values.len()).max().unwrap_or(0).max(2);
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &y| {
+            (a.min(y), b.max(y))
+        });
+    let n = series
+        .iter()
+        .map(|s| s.values.len())
+        .max()
+        .unwrap_or(0)
+        .max(2);
     let span = if hi > lo { hi - lo } else { 1.0 };
     let to_px = |i: usize, y: f64| -> (i64, i64) {
         let x = margin + ((i as f64 / (n - 1) as f64) * (w - 2 * margin - 1) as f64) as i64;

@@ -1,1 +1,3 @@
 //! Head models and registration.
+
+pub mod register;

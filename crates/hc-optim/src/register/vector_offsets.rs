@@ -133,12 +133,17 @@ pub fn fit_vector_offsets(
         &device,
         dtype,
     );
-    let mut offsets =
-        floats_to_tensor(gaussian(v * 3, config.init_std, config.seed), [v, 3], &device, dtype)
-            * free_mask.clone();
-    let chamfer_options =
-        ChamferOptions::headcraft(config.max_dist2, config.max_normal_deviation);
-    let adam = AdamConfig::new().with_beta_2(0.999).with_epsilon(1e-8).build();
+    let mut offsets = floats_to_tensor(
+        gaussian(v * 3, config.init_std, config.seed),
+        [v, 3],
+        &device,
+        dtype,
+    ) * free_mask.clone();
+    let chamfer_options = ChamferOptions::headcraft(config.max_dist2, config.max_normal_deviation);
+    let adam = AdamConfig::new()
+        .with_beta_2(0.999)
+        .with_epsilon(1e-8)
+        .build();
     let mut state = None;
     let mut history = Vec::with_capacity(config.iterations);
     for iteration in 0..config.iterations {
@@ -177,9 +182,9 @@ pub fn fit_vector_offsets(
             )));
         }
         let grads = total.backward();
-        let grad = d.grad(&grads).ok_or_else(|| {
-            GeomError::InvalidArgument("offsets received no gradient".into())
-        })?;
+        let grad = d
+            .grad(&grads)
+            .ok_or_else(|| GeomError::InvalidArgument("offsets received no gradient".into()))?;
         let (next, next_state) = adam.step(config.learning_rate, d.inner(), grad, state);
         offsets = next.autodiff() * free_mask.clone().detach();
         state = next_state;
@@ -190,9 +195,18 @@ pub fn fit_vector_offsets(
     let offsets_working = tensor_to_points((offsets * free_mask).detach())?;
     let offsets: Vec<Vec3> = offsets_working.iter().map(|d| *d * inv).collect();
     let registered = template.with_positions(
-        template.positions().iter().zip(&offsets).map(|(p, d)| *p + *d).collect(),
+        template
+            .positions()
+            .iter()
+            .zip(&offsets)
+            .map(|(p, d)| *p + *d)
+            .collect(),
     )?;
-    Ok(VectorOffsetFit { offsets, registered, history })
+    Ok(VectorOffsetFit {
+        offsets,
+        registered,
+        history,
+    })
 }
 
 /// `n` samples of N(0, std²), seeded (Box–Muller on a seeded `StdRng`).
