@@ -58,7 +58,8 @@ pub struct RayHit {
 /// The triangles are stored in BVH leaf order so a leaf reads contiguous memory;
 /// `face_ids` maps back to the mesh's face indices. The index owns a copy of the
 /// triangles: it stays valid if the mesh is dropped, and goes stale if it is deformed
-/// (rebuild it: ~10 ms for the FLAME template).
+/// (rebuild it: 202 ms for
+/// 160K faces on 2 threads in `benches/spatial.rs`).
 pub struct MeshIndex {
     bvh: Bvh2,
     /// `[F]` triangle corners, in BVH slot order.
