@@ -1,1 +1,13 @@
-//! Head models and registration.
+//! # hc-optim
+//!
+//! Head models and registration. A head model ([`head::HeadModel`]) maps identity β,
+//! expression ψ, pose θ and a translation to vertices of a fixed template as a burn graph
+//! ([`head::lbs`]); [`head::flame`] loads FLAME from an `.npz` export of the official
+//! pickle (see `scripts/flame_pkl_to_npz.py`). [`align`] holds CPU-side similarity
+//! alignment (Umeyama) used to initialise fits from landmarks.
+
+pub mod align;
+pub mod error;
+pub mod head;
+
+pub use error::{OptimError, Result};

@@ -1,0 +1,18 @@
+//! Parametric head models: blendshapes + linear blend skinning as burn graphs.
+
+pub mod flame;
+mod flame_npz;
+pub mod kintree;
+pub mod landmarks;
+pub mod lbs;
+pub mod model;
+pub mod params;
+pub mod rotation;
+
+pub use flame::{FlameArrays, FlameConfig, FlameModel};
+pub use kintree::KinematicTree;
+pub use landmarks::LandmarkEmbedding;
+pub use lbs::{LbsData, LbsModel, LbsOutput};
+pub use model::{HeadModel, HeadTemplate};
+pub use params::{HeadParams, ParamDims};
+pub use rotation::rodrigues;

@@ -1,0 +1,45 @@
+//! The head-model abstraction.
+//!
+//! A head model is a [`HeadTemplate`] (fixed topology, face-corner UVs, named regions)
+//! plus a differentiable map from [`HeadParams`] to vertex positions. It is a trait so
+//! that registration can run on FLAME ([`super::flame::FlameModel`]) or on a built-in
+//! procedural model without knowing which; both evaluate through [`super::lbs::LbsModel`].
+
+use burn::tensor::Tensor;
+use hc_geom::TriMesh;
+use hc_geom::mesh::VertexRegions;
+
+use super::landmarks::LandmarkEmbedding;
+use super::params::{HeadParams, ParamDims};
+use crate::error::{OptimError, Result};
+
+/// A head model's fixed topology: the rest mesh (with face-corner UVs when known) and
+/// named vertex regions (scalp, face, ears, …; may be empty).
+#[derive(Clone, Debug)]
+pub struct HeadTemplate {
+    pub mesh: TriMesh,
+    pub regions: VertexRegions,
+}
+
+/// A parametric head: parameters → vertices as a burn graph on the model's device.
+pub trait HeadModel {
+    /// The rest mesh and its regions.
+    fn template(&self) -> &HeadTemplate;
+
+    /// Widths of the parameter groups.
+    fn dims(&self) -> ParamDims;
+
+    /// Vertices `[B, V, 3]` for parameters of batch B (differentiable w.r.t. every group).
+    fn vertices(&self, params: &HeadParams) -> Result<Tensor<3>>;
+
+    /// The model's landmark embedding, if it has one.
+    fn landmark_embedding(&self) -> Option<&LandmarkEmbedding>;
+
+    /// Landmarks `[B, L, 3]` for parameters of batch B.
+    fn landmarks(&self, params: &HeadParams) -> Result<Tensor<3>> {
+        let emb = self.landmark_embedding().ok_or_else(|| {
+            OptimError::InvalidArgument("this head model has no landmark embedding".into())
+        })?;
+        Ok(emb.landmarks(self.vertices(params)?))
+    }
+}
