@@ -88,7 +88,7 @@ impl LbsModel {
     /// and J = `tree.len()`, and that the skinning weights are finite and sum to one.
     pub fn new(data: LbsData, device: &Device) -> Result<Self> {
         let v3 = data.template.len();
-        if v3 == 0 || v3 % 3 != 0 {
+        if v3 == 0 || !v3.is_multiple_of(3) {
             return Err(OptimError::InvalidArgument(format!(
                 "template has {v3} values, expected a positive multiple of 3"
             )));
