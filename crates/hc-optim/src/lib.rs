@@ -1,3 +1,15 @@
-//! Head models and registration.
+//! # hc-optim
+//!
+//! Head models and registration. A head model ([`head::HeadModel`]) maps identity β,
+//! expression ψ, pose θ and a translation to vertices of a fixed template as a burn graph
+//! ([`head::lbs`]); [`head::flame`] loads FLAME from an `.npz` export of the official
+//! pickle (see `scripts/flame_pkl_to_npz.py`). [`align`] holds CPU-side similarity
+//! alignment (Umeyama) used to initialise fits from landmarks. [`register`] fits free
+//! displacements to scans (the paper's Sec. 3.1).
 
+pub mod align;
+pub mod error;
+pub mod head;
 pub mod register;
+
+pub use error::{OptimError, Result};
