@@ -142,23 +142,7 @@ fn brute_closest(mesh: &TriMesh, q: Vec3) -> f32 {
 
 fn flame_template() -> Option<TriMesh> {
     let dir = hc_geom::testdata::flame_dir(env!("CARGO_MANIFEST_DIR"))?;
-    let opts = tobj::LoadOptions {
-        triangulate: true,
-        ..Default::default()
-    };
-    let (models, _) = tobj::load_obj(dir.join("flame_uv_mod.obj"), &opts).ok()?;
-    let m = &models.first()?.mesh;
-    let positions = m
-        .positions
-        .chunks_exact(3)
-        .map(|p| Vec3::new(p[0], p[1], p[2]))
-        .collect();
-    let faces = m
-        .indices
-        .chunks_exact(3)
-        .map(|f| [f[0], f[1], f[2]])
-        .collect();
-    TriMesh::new(positions, faces, None).ok()
+    hc_geom::io::read_obj(dir.join("flame_uv_mod.obj")).ok()
 }
 
 fn pool() -> rayon::ThreadPool {

@@ -556,25 +556,9 @@ fn flame_template_operators() {
     ) else {
         return;
     };
-    let (models, _) = tobj::load_obj(
-        dir.join("flame_uv_mod.obj"),
-        &tobj::LoadOptions {
-            triangulate: true,
-            ..Default::default()
-        },
-    )
-    .unwrap();
-    let mesh = &models[0].mesh;
-    let pos: Vec<Vec3> = mesh
-        .positions
-        .chunks_exact(3)
-        .map(|p| Vec3::new(p[0], p[1], p[2]))
-        .collect();
-    let faces: Vec<[u32; 3]> = mesh
-        .indices
-        .chunks_exact(3)
-        .map(|f| [f[0], f[1], f[2]])
-        .collect();
+    let flame = hc_geom::io::read_obj(dir.join("flame_uv_mod.obj")).unwrap();
+    let pos: Vec<Vec3> = flame.positions().to_vec();
+    let faces: Vec<[u32; 3]> = flame.faces().to_vec();
     assert_eq!(pos.len(), 5023);
     let d = dev();
     let v = pos.len();

@@ -167,26 +167,7 @@ fn flame_samples_lie_on_the_surface_by_area() {
     else {
         return;
     };
-    let (models, _) = tobj::load_obj(
-        dir.join("flame_uv_mod.obj"),
-        &tobj::LoadOptions {
-            triangulate: true,
-            ..Default::default()
-        },
-    )
-    .unwrap();
-    let mesh = &models[0].mesh;
-    let positions = mesh
-        .positions
-        .chunks_exact(3)
-        .map(|p| v(p[0], p[1], p[2]))
-        .collect();
-    let faces = mesh
-        .indices
-        .chunks_exact(3)
-        .map(|f| [f[0], f[1], f[2]])
-        .collect();
-    let m = TriMesh::new(positions, faces, None).unwrap();
+    let m = hc_geom::io::read_obj(dir.join("flame_uv_mod.obj")).unwrap();
     let n = 50_000;
     let s = sample_surface(&m, n, 11).unwrap();
     check_on_faces(&m, &s);

@@ -496,26 +496,7 @@ proptest! {
 
 fn load_flame() -> Option<TriMesh> {
     let dir = hc_geom::testdata::flame_dir_or_skip(env!("CARGO_MANIFEST_DIR"), "spatial FLAME")?;
-    let (models, _) = tobj::load_obj(
-        dir.join("flame_uv_mod.obj"),
-        &tobj::LoadOptions {
-            triangulate: true,
-            ..Default::default()
-        },
-    )
-    .unwrap();
-    let m = &models[0].mesh;
-    let positions = m
-        .positions
-        .chunks_exact(3)
-        .map(|p| v(p[0], p[1], p[2]))
-        .collect();
-    let faces = m
-        .indices
-        .chunks_exact(3)
-        .map(|f| [f[0], f[1], f[2]])
-        .collect();
-    Some(TriMesh::new(positions, faces, None).unwrap())
+    Some(hc_geom::io::read_obj(dir.join("flame_uv_mod.obj")).unwrap())
 }
 
 #[test]

@@ -197,38 +197,9 @@ fn assert_close(a: &[Vec3], b: &[Vec3], tol: f32, what: &str) {
 // FLAME reference data (optional)
 // ---------------------------------------------------------------------------------------
 
-/// The FLAME template with its face-corner UVs, read with tobj (OBJ `f v/vt/vn`).
+/// The FLAME template with its face-corner UVs (OBJ `f v/vt/vn`).
 fn load_obj_with_uvs(path: &Path) -> TriMesh {
-    let opts = tobj::LoadOptions {
-        triangulate: true,
-        single_index: false,
-        ..Default::default()
-    };
-    let (models, _) = tobj::load_obj(path, &opts).unwrap();
-    let (mut p, mut f, mut uv) = (Vec::new(), Vec::new(), Vec::new());
-    for m in models {
-        let m = m.mesh;
-        let base = p.len() as u32;
-        p.extend(
-            m.positions
-                .chunks_exact(3)
-                .map(|c| Vec3::new(c[0], c[1], c[2])),
-        );
-        let t: Vec<Vec2> = m
-            .texcoords
-            .chunks_exact(2)
-            .map(|c| Vec2::new(c[0], c[1]))
-            .collect();
-        for (vi, ti) in m
-            .indices
-            .chunks_exact(3)
-            .zip(m.texcoord_indices.chunks_exact(3))
-        {
-            f.push([base + vi[0], base + vi[1], base + vi[2]]);
-            uv.push([t[ti[0] as usize], t[ti[1] as usize], t[ti[2] as usize]]);
-        }
-    }
-    TriMesh::new(p, f, Some(uv)).unwrap()
+    hc_geom::io::read_obj(path).unwrap()
 }
 
 /// A binary little-endian PLY with `float x, y, z` vertices (nothing else) and

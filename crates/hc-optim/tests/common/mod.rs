@@ -58,30 +58,12 @@ pub fn small_template(rings: usize, segments: usize) -> (Vec<Vec3>, Vec<[u32; 3]
 
 /// FLAME template positions, faces and face-corner UVs from `flame_uv_mod.obj`.
 pub fn load_obj(path: &Path) -> (Vec<Vec3>, Vec<[u32; 3]>, Vec<[Vec2; 3]>) {
-    let opts = tobj::LoadOptions {
-        triangulate: true,
-        single_index: false,
-        ..Default::default()
-    };
-    let (models, _) = tobj::load_obj(path, &opts).unwrap();
-    let m = &models[0].mesh;
-    let pos = m
-        .positions
-        .chunks_exact(3)
-        .map(|c| Vec3::new(c[0], c[1], c[2]))
-        .collect();
-    let faces = m
-        .indices
-        .chunks_exact(3)
-        .map(|c| [c[0], c[1], c[2]])
-        .collect();
-    let uv = |t: u32| Vec2::new(m.texcoords[2 * t as usize], m.texcoords[2 * t as usize + 1]);
-    let uvs = m
-        .texcoord_indices
-        .chunks_exact(3)
-        .map(|c| [uv(c[0]), uv(c[1]), uv(c[2])])
-        .collect();
-    (pos, faces, uvs)
+    let mesh = hc_geom::io::read_obj(path).unwrap();
+    let uvs = mesh
+        .corner_uvs()
+        .expect("flame_uv_mod.obj has face-corner UVs")
+        .to_vec();
+    (mesh.positions().to_vec(), mesh.faces().to_vec(), uvs)
 }
 
 fn arr(values: Vec<f64>, shape: &[usize]) -> ArrayD<f64> {
