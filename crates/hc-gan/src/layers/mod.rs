@@ -1,0 +1,12 @@
+//! StyleGAN2 building blocks: equalised layers, FIR resampling, modulated convolutions,
+//! noise inputs, minibatch standard deviation.
+
+pub mod act;
+pub mod equalized;
+pub mod fir;
+pub mod mbstd;
+pub mod modconv;
+pub mod noise;
+
+pub use equalized::{EqualizedConv2d, EqualizedLinear};
+pub use noise::NoiseMode;

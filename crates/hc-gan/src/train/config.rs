@@ -1,0 +1,109 @@
+//! Training hyper-parameters (StyleGAN2 config F as HeadCraft trained it; reference notes §5).
+
+use burn::config::Config;
+
+use crate::config::{DiscriminatorConfig, GeneratorConfig};
+use crate::error::{GanError, Result};
+
+#[derive(Config, Debug, PartialEq)]
+pub struct TrainConfig {
+    pub generator: GeneratorConfig,
+    pub discriminator: DiscriminatorConfig,
+    /// Minibatch size (paper: 8; HeadCraft release: 2).
+    #[config(default = 8)]
+    pub batch: usize,
+    /// Generator learning rate.
+    #[config(default = 2e-3)]
+    pub lr_g: f64,
+    /// Discriminator learning rate.
+    #[config(default = 1e-3)]
+    pub lr_d: f64,
+    #[config(default = 0.0)]
+    pub beta1: f64,
+    #[config(default = 0.99)]
+    pub beta2: f64,
+    #[config(default = 1e-8)]
+    pub adam_eps: f64,
+    /// R1 weight γ.
+    #[config(default = 4.0)]
+    pub r1_gamma: f64,
+    /// Lazy R1: applied every this many minibatches (scaled by the interval).
+    #[config(default = 16)]
+    pub r1_interval: u64,
+    /// Rescale D's Adam lr and β by `interval / (interval + 1)` for lazy regularisation
+    /// (Karras et al. 2020, App. B).
+    #[config(default = true)]
+    pub lazy_adam_rescale: bool,
+    /// Style-mixing probability.
+    #[config(default = 0.9)]
+    pub style_mixing_prob: f64,
+    /// Generator EMA decay per step.
+    #[config(default = 0.995)]
+    pub ema_decay: f64,
+    /// Seed of initialisation and of every per-step random stream.
+    #[config(default = 0)]
+    pub seed: u64,
+    /// Length of the run in thousands of real images shown to D.
+    #[config(default = 1000.0)]
+    pub kimg: f64,
+    /// Checkpoint every this many steps (and at the end).
+    #[config(default = 500)]
+    pub checkpoint_every: u64,
+    /// Sample grid every this many steps (0: never).
+    #[config(default = 500)]
+    pub sample_every: u64,
+    /// Apply x-mirroring augmentation to reals with probability ½.
+    #[config(default = false)]
+    pub mirror: bool,
+    /// Channels that hold x offsets (negated by x-mirroring); HeadCraft's 6-channel layout
+    /// stores (x, y, z) of two displacement fields in channels 0..3 and 3..6.
+    #[config(default = "vec![0, 3]")]
+    pub x_offset_channels: Vec<usize>,
+    /// Stop when |loss| exceeds this (divergence).
+    #[config(default = 1e4)]
+    pub divergence_threshold: f64,
+}
+
+impl TrainConfig {
+    /// A config whose discriminator matches `generator`.
+    pub fn for_generator(generator: GeneratorConfig) -> Self {
+        let d = DiscriminatorConfig::matching(&generator);
+        TrainConfig::new(generator, d)
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        self.generator.validate()?;
+        self.discriminator.validate()?;
+        let (g, d) = (&self.generator, &self.discriminator);
+        if g.resolution != d.resolution || g.channels != d.channels {
+            return Err(GanError::Config(format!(
+                "generator ({}², {} channels) and discriminator ({}², {} channels) disagree",
+                g.resolution, g.channels, d.resolution, d.channels
+            )));
+        }
+        if self.batch == 0 || self.r1_interval == 0 {
+            return Err(GanError::Config(
+                "batch and r1_interval must be positive".into(),
+            ));
+        }
+        let gsz = d.mbstd_group_size.min(self.batch);
+        if !self.batch.is_multiple_of(gsz) {
+            return Err(GanError::Config(format!(
+                "batch {} is not a multiple of the minibatch-stddev group {gsz}",
+                self.batch
+            )));
+        }
+        if let Some(&c) = self.x_offset_channels.iter().find(|&&c| c >= g.channels) {
+            return Err(GanError::Config(format!(
+                "x_offset_channels names channel {c} of {}",
+                g.channels
+            )));
+        }
+        Ok(())
+    }
+
+    /// Total steps for `kimg`.
+    pub fn total_steps(&self) -> u64 {
+        ((self.kimg * 1000.0) / self.batch as f64).ceil() as u64
+    }
+}

@@ -1,0 +1,209 @@
+//! One StyleGAN2 training step at a time: D step (with lazy R1), G step, EMA.
+
+use burn::module::Module;
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::tensor::{Device, Tensor};
+
+use super::config::TrainConfig;
+use super::ema::update_ema;
+use crate::discriminator::Discriminator;
+use crate::error::{GanError, Result};
+use crate::generator::Generator;
+use crate::layers::NoiseMode;
+use crate::loss::{discriminator_loss, generator_loss};
+use crate::r1::r1_penalty;
+use crate::rng::{normal_tensor, step_rng};
+
+/// Losses of one step.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
+pub struct StepStats {
+    pub step: u64,
+    pub g_loss: f64,
+    pub d_loss: f64,
+    /// `½γ mean ‖∇D‖²` when this step regularised.
+    pub r1: Option<f64>,
+}
+
+/// Random streams of one step.
+pub(crate) mod stream {
+    pub const D_FAKE: u64 = 1;
+    pub const G_FAKE: u64 = 2;
+    pub const DATA: u64 = 3;
+}
+
+/// Generator, discriminator, EMA generator and both optimisers.
+pub struct Trainer {
+    pub config: TrainConfig,
+    pub g: Generator,
+    pub d: Discriminator,
+    pub g_ema: Generator,
+    pub opt_g: ModuleOptimizer,
+    pub opt_d: ModuleOptimizer,
+    /// Steps completed.
+    pub step: u64,
+    pub device: Device,
+}
+
+fn adam(config: &TrainConfig, lazy_interval: Option<u64>) -> ModuleOptimizer {
+    let ratio = match lazy_interval {
+        Some(k) if config.lazy_adam_rescale => k as f64 / (k as f64 + 1.0),
+        _ => 1.0,
+    };
+    AdamConfig::new()
+        .with_beta_1(config.beta1.powf(ratio) as f32)
+        .with_beta_2(config.beta2.powf(ratio) as f32)
+        .with_epsilon(config.adam_eps as f32)
+        .init()
+}
+
+fn scalar(t: Tensor<1>, what: &str, step: u64, threshold: f64) -> Result<f64> {
+    let v = crate::rng::to_f64_vec(t)?
+        .first()
+        .copied()
+        .unwrap_or(f64::NAN);
+    if !v.is_finite() || v.abs() > threshold {
+        return Err(GanError::Diverged {
+            step,
+            reason: format!("{what} = {v}"),
+        });
+    }
+    Ok(v)
+}
+
+impl Trainer {
+    /// Fresh networks from `config.seed` on `device` (an autodiff device).
+    pub fn new(config: TrainConfig, device: &Device) -> Result<Self> {
+        config.validate()?;
+        if !device.is_autodiff() {
+            return Err(GanError::Config(
+                "training needs an autodiff device (Device::autodiff())".into(),
+            ));
+        }
+        let g = Generator::new(&config.generator, config.seed, device)?;
+        let d = Discriminator::new(&config.discriminator, config.seed.wrapping_add(1), device)?;
+        let g_ema = g.clone();
+        let opt_g = adam(&config, None);
+        let opt_d = adam(&config, Some(config.r1_interval));
+        Ok(Trainer {
+            config,
+            g,
+            d,
+            g_ema,
+            opt_g,
+            opt_d,
+            step: 0,
+            device: device.clone(),
+        })
+    }
+
+    fn latents(&self, stream: u64) -> (Tensor<2>, Tensor<2>, rand::rngs::StdRng) {
+        let mut rng = step_rng(self.config.seed, self.step, stream);
+        let shape = [self.config.batch, self.config.generator.z_dim];
+        let z = normal_tensor(&mut rng, shape, &self.device);
+        let z2 = normal_tensor(&mut rng, shape, &self.device);
+        (z, z2, rng)
+    }
+
+    /// Discriminator step on `reals` `[B, C, R, R]` (normalised), with R1 every
+    /// `r1_interval` steps (weighted by the interval, the lazy form). Updates `w_avg`.
+    pub fn d_step(&mut self, reals: Tensor<4>, with_r1: bool) -> Result<(f64, Option<f64>)> {
+        let (z, z2, mut rng) = self.latents(stream::D_FAKE);
+        // Fakes from a gradient-free copy of G: nothing of G is differentiated here.
+        let g = self.g.valid();
+        let (ws, w) = g.mixed_ws(
+            z.inner(),
+            z2.inner(),
+            self.config.style_mixing_prob,
+            &mut rng,
+        );
+        let fake = g.synthesis.forward(ws, NoiseMode::Random, &mut rng);
+        let mapping = self.g.mapping.clone();
+        self.g.mapping = mapping.update_w_avg(&Tensor::from_inner(w));
+        let fake = Tensor::from_inner(fake);
+        let fake_logits = self.d.forward(fake)?;
+        let (real_logits, tape) = self.d.forward_with_tape(reals)?;
+        let mut loss = discriminator_loss(fake_logits, real_logits);
+        let mut r1_value = None;
+        if with_r1 {
+            let r1 = r1_penalty(&self.d, &tape, self.config.r1_gamma);
+            r1_value = Some(scalar(
+                r1.clone(),
+                "R1",
+                self.step,
+                self.config.divergence_threshold,
+            )?);
+            loss = loss + r1 * self.config.r1_interval as f64;
+        }
+        let value = scalar(
+            loss.clone(),
+            "D loss",
+            self.step,
+            self.config.divergence_threshold * self.config.r1_interval as f64,
+        )?;
+        let grads = GradientsParams::from_grads(loss.backward(), &self.d);
+        let lr = if self.config.lazy_adam_rescale {
+            let k = self.config.r1_interval as f64;
+            self.config.lr_d * k / (k + 1.0)
+        } else {
+            self.config.lr_d
+        };
+        self.d = self.opt_d.step(lr, self.d.clone(), grads);
+        Ok((value, r1_value))
+    }
+
+    /// Generator step: `softplus(−D(G(z)))` with style mixing and random noise; D frozen.
+    pub fn g_step(&mut self) -> Result<f64> {
+        let (z, z2, mut rng) = self.latents(stream::G_FAKE);
+        let (ws, _) = self
+            .g
+            .mixed_ws(z, z2, self.config.style_mixing_prob, &mut rng);
+        let fake = self.g.synthesis.forward(ws, NoiseMode::Random, &mut rng);
+        let d = self.d.clone().no_grad();
+        let loss = generator_loss(d.forward(fake)?);
+        let value = scalar(
+            loss.clone(),
+            "G loss",
+            self.step,
+            self.config.divergence_threshold,
+        )?;
+        let grads = GradientsParams::from_grads(loss.backward(), &self.g);
+        self.g = self.opt_g.step(self.config.lr_g, self.g.clone(), grads);
+        Ok(value)
+    }
+
+    /// One full step (D, then G, then EMA) on a batch of reals; increments the step counter.
+    pub fn step(&mut self, reals: Tensor<4>) -> Result<StepStats> {
+        let [b, ..] = reals.dims();
+        if b != self.config.batch {
+            return Err(GanError::Shape(format!(
+                "expected a batch of {} reals, got {b}",
+                self.config.batch
+            )));
+        }
+        let with_r1 = self.config.r1_gamma > 0.0 && self.step % self.config.r1_interval == 0;
+        let (d_loss, r1) = self.d_step(reals, with_r1)?;
+        let g_loss = self.g_step()?;
+        self.g_ema = update_ema(self.g_ema.clone(), &self.g, self.config.ema_decay);
+        self.step += 1;
+        Ok(StepStats {
+            step: self.step,
+            g_loss,
+            d_loss,
+            r1,
+        })
+    }
+
+    /// Samples of the EMA generator: `count` maps from `seed` with truncation `psi`
+    /// and constant noise. Returns `[count, C, R, R]` (normalised units).
+    pub fn sample(&self, count: usize, psi: f64, seed: u64) -> Tensor<4> {
+        sample(&self.g_ema.valid(), count, psi, seed, &self.device)
+    }
+}
+
+/// `count` samples of `g` from latents drawn with `seed`; constant noise, truncation `psi`.
+pub fn sample(g: &Generator, count: usize, psi: f64, seed: u64, device: &Device) -> Tensor<4> {
+    let mut rng = step_rng(seed, u64::MAX, 0);
+    let z = normal_tensor(&mut rng, [count, g.z_dim()], device);
+    let z = if device.is_autodiff() { z.inner() } else { z };
+    g.forward(z, psi, NoiseMode::Const, &mut rng)
+}

@@ -1,0 +1,330 @@
+//! Training on a small synthetic distribution, checkpoints and resume, divergence, data and
+//! the PCA baseline.
+
+use burn::module::{Module, ModuleVisitor, Param};
+use burn::tensor::{Device, Tensor};
+use hc_gan::dataset::{MapDataset, mirror_x};
+use hc_gan::metrics::{RandomFeatures, map_mmd2};
+use hc_gan::pca::Pca;
+use hc_gan::rng::{normal_vec, to_f64_vec};
+use hc_gan::train::{Progress, TrainConfig, Trainer, sample, train_on};
+use hc_gan::{GanError, GeneratorConfig, checkpoint};
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+
+const RES: usize = 8;
+
+fn tiny_config(seed: u64) -> TrainConfig {
+    let g = GeneratorConfig::new()
+        .with_z_dim(16)
+        .with_w_dim(16)
+        .with_mapping_layers(2)
+        .with_resolution(RES)
+        .with_channels(1)
+        .with_channel_base(128)
+        .with_channel_max(16);
+    TrainConfig::for_generator(g)
+        .with_batch(8)
+        .with_r1_interval(4)
+        .with_seed(seed)
+        .with_checkpoint_every(1000)
+        .with_sample_every(0)
+}
+
+/// Smooth random blobs: one Gaussian bump of random centre and width per map, plus an
+/// offset — a low-dimensional distribution a tiny GAN can learn in a few hundred steps.
+fn blobs(n: usize, seed: u64) -> Vec<Vec<f64>> {
+    let mut rng = StdRng::seed_from_u64(seed);
+    (0..n)
+        .map(|_| {
+            let (cx, cy) = (rng.random_range(2.0..6.0), rng.random_range(2.0..6.0));
+            let s: f64 = rng.random_range(1.0..2.0);
+            let mut m = vec![0.0; RES * RES];
+            for y in 0..RES {
+                for x in 0..RES {
+                    let d2 = (x as f64 - cx).powi(2) + (y as f64 - cy).powi(2);
+                    m[y * RES + x] = (-d2 / (2.0 * s * s)).exp();
+                }
+            }
+            m
+        })
+        .collect()
+}
+
+fn generated(g: &hc_gan::Generator, n: usize, seed: u64) -> Vec<Vec<f64>> {
+    let t = sample(&g.valid(), n, 1.0, seed, &Device::flex());
+    to_f64_vec(t)
+        .unwrap()
+        .chunks(RES * RES)
+        .map(|c| c.to_vec())
+        .collect()
+}
+
+#[test]
+fn short_run_lowers_mmd_well_below_the_untrained_generator() {
+    let device = Device::flex().autodiff();
+    let data = MapDataset::from_raw(blobs(256, 1), 1, RES).unwrap();
+    let held_out: Vec<Vec<f64>> = MapDataset::from_raw(blobs(256, 2), 1, RES).unwrap().maps;
+    let feats = RandomFeatures::new(RES * RES, 64, 99);
+    let bw = 1.0;
+    let config = tiny_config(3).with_kimg(2.4); // 300 steps
+    let dir = tempfile::tempdir().unwrap();
+    let untrained = Trainer::new(config.clone(), &device).unwrap();
+    let before = map_mmd2(&feats, &generated(&untrained.g_ema, 256, 5), &held_out, bw);
+    let mut last = None;
+    let t = train_on(
+        config,
+        &data,
+        dir.path(),
+        false,
+        &device,
+        &mut |p: &Progress| last = Some(p.stats),
+    )
+    .unwrap();
+    let after = map_mmd2(&feats, &generated(&t.g_ema, 256, 5), &held_out, bw);
+    let pca = Pca::fit(&data.maps, 16).unwrap();
+    let pca_mmd = map_mmd2(
+        &feats,
+        &pca.sample(&mut StdRng::seed_from_u64(6), 256),
+        &held_out,
+        bw,
+    );
+    let floor = map_mmd2(&feats, &data.maps, &held_out, bw);
+    eprintln!(
+        "MMD² untrained {before:.4e}, trained {after:.4e}, PCA {pca_mmd:.4e}, \
+         data-vs-data {floor:.4e}; last {last:?}"
+    );
+    assert!(
+        after < 0.25 * before,
+        "MMD² {after} not well below {before}"
+    );
+}
+
+/// Every float parameter's values, in visiting order.
+#[derive(Default)]
+struct Values(Vec<f64>);
+impl ModuleVisitor for Values {
+    fn visit_float<const D: usize>(&mut self, p: &Param<Tensor<D>>) {
+        self.0.extend(to_f64_vec(p.val()).unwrap());
+    }
+}
+fn values<M: Module>(m: &M) -> Vec<f64> {
+    let mut v = Values::default();
+    m.visit(&mut v);
+    v.0
+}
+
+#[test]
+fn killed_and_resumed_run_matches_the_uninterrupted_one() {
+    let device = Device::flex().autodiff();
+    let data = MapDataset::from_raw(blobs(32, 7), 1, RES).unwrap();
+    let steps = 6u64;
+    let config = tiny_config(11)
+        .with_kimg(steps as f64 * 8.0 / 1000.0)
+        .with_checkpoint_every(3);
+    let full_dir = tempfile::tempdir().unwrap();
+    let full = train_on(
+        config.clone(),
+        &data,
+        full_dir.path(),
+        false,
+        &device,
+        &mut |_| {},
+    )
+    .unwrap();
+    assert_eq!(full.step, steps);
+
+    // "Kill" after 3 steps: a run configured for 6 that we stop at its step-3 checkpoint.
+    let part_dir = tempfile::tempdir().unwrap();
+    let short = config.clone().with_kimg(3.0 * 8.0 / 1000.0);
+    let _ = train_on(short, &data, part_dir.path(), false, &device, &mut |_| {}).unwrap();
+    // The checkpoint was written with the short config; the resumed run continues the same
+    // run under the full length.
+    checkpoint::save_config(part_dir.path(), &config).unwrap();
+    let resumed_start = checkpoint::resume(part_dir.path(), &device).unwrap();
+    assert_eq!(resumed_start.step, 3);
+    let resumed = train_on(config, &data, part_dir.path(), true, &device, &mut |_| {}).unwrap();
+    assert_eq!(resumed.step, steps);
+    assert_eq!(values(&resumed.g), values(&full.g), "G differs");
+    assert_eq!(values(&resumed.d), values(&full.d), "D differs");
+    assert_eq!(values(&resumed.g_ema), values(&full.g_ema), "EMA differs");
+}
+
+#[test]
+fn divergence_stops_with_an_error_and_keeps_the_last_checkpoint() {
+    let device = Device::flex().autodiff();
+    let mut data = MapDataset::from_raw(blobs(16, 8), 1, RES).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let config = tiny_config(12).with_kimg(0.016).with_checkpoint_every(1);
+    let t = train_on(
+        config.clone(),
+        &data,
+        dir.path(),
+        false,
+        &device,
+        &mut |_| {},
+    )
+    .unwrap();
+    assert_eq!(t.step, 2);
+    // Poison the data: the next step's losses are NaN.
+    data.maps.iter_mut().for_each(|m| m[0] = f64::NAN);
+    let longer = config.with_kimg(0.032);
+    checkpoint::save_config(dir.path(), &longer).unwrap();
+    let err = train_on(longer, &data, dir.path(), true, &device, &mut |_| {})
+        .err()
+        .unwrap();
+    assert!(matches!(err, GanError::Diverged { step: 2, .. }), "{err}");
+    assert_eq!(checkpoint::latest(dir.path()).unwrap().unwrap().step, 2);
+    // The kept checkpoint loads.
+    checkpoint::resume(dir.path(), &device).unwrap();
+}
+
+#[test]
+fn generate_writes_denormalised_maps() {
+    let device = Device::flex().autodiff();
+    let raw: Vec<Vec<f64>> = blobs(16, 9)
+        .into_iter()
+        .map(|m| m.into_iter().map(|v| 5.0 + 0.1 * v).collect())
+        .collect();
+    let data = MapDataset::from_raw(raw, 1, RES).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    train_on(
+        tiny_config(13).with_kimg(0.008),
+        &data,
+        dir.path(),
+        false,
+        &device,
+        &mut |_| {},
+    )
+    .unwrap();
+    let (maps, c, r) = hc_gan::train::generate(dir.path(), 4, 0.7, 1, &Device::flex()).unwrap();
+    assert_eq!((maps.len(), c, r), (4, 1, RES));
+    // Denormalised to the data's scale: around 5, not around 0.
+    let mean: f64 = maps.iter().flatten().sum::<f64>() / (4 * RES * RES) as f64;
+    assert!((mean - 5.0).abs() < 1.0, "mean {mean}");
+    let out = tempfile::tempdir().unwrap();
+    let files = hc_gan::train::write_maps(&maps, c, r, out.path()).unwrap();
+    assert_eq!(files.len(), 5);
+    let (c2, h2, _, v) = hc_gan::dataset::read_map(&files[0]).unwrap();
+    assert_eq!((c2, h2), (1, RES));
+    assert!((v[3] - maps[0][3]).abs() < 1e-5);
+}
+
+#[test]
+fn dataset_reads_npy_and_png16_and_normalises() {
+    let dir = tempfile::tempdir().unwrap();
+    let a =
+        ndarray::Array3::<f32>::from_shape_fn((2, 4, 4), |(c, y, x)| (c * 16 + y * 4 + x) as f32);
+    ndarray_npy::write_npy(dir.path().join("a.npy"), &a).unwrap();
+    let b = a.mapv(|v| v * 2.0);
+    ndarray_npy::write_npy(dir.path().join("b.npy"), &b).unwrap();
+    let ds = MapDataset::load(dir.path()).unwrap();
+    assert_eq!((ds.len(), ds.channels, ds.resolution), (2, 2, 4));
+    // Normalised: each channel has zero mean and unit variance over the dataset.
+    for c in 0..2 {
+        let vals: Vec<f64> = ds
+            .maps
+            .iter()
+            .flat_map(|m| m[c * 16..(c + 1) * 16].to_vec())
+            .collect();
+        let mean = vals.iter().sum::<f64>() / vals.len() as f64;
+        let var = vals.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / vals.len() as f64;
+        assert!(mean.abs() < 1e-12 && (var - 1.0).abs() < 1e-12);
+    }
+    // Round trip to raw values.
+    let mut m = ds.maps[1].clone();
+    ds.normalization.denormalize(&mut m, 16);
+    assert!((m[5] - 10.0).abs() < 1e-9);
+
+    let pdir = tempfile::tempdir().unwrap();
+    let img = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_fn(4, 4, |x, y| {
+        image::Luma([(y * 4 + x) as u16 * 1000])
+    });
+    img.save(pdir.path().join("m.png")).unwrap();
+    let (c, h, w, v) = hc_gan::dataset::read_map(&pdir.path().join("m.png")).unwrap();
+    assert_eq!((c, h, w), (1, 4, 4));
+    assert!((v[6] - 6000.0 / 65535.0).abs() < 1e-12);
+    // Errors name the file.
+    std::fs::write(pdir.path().join("bad.npy"), b"nope").unwrap();
+    let e = hc_gan::dataset::read_map(&pdir.path().join("bad.npy")).unwrap_err();
+    assert!(e.to_string().contains("bad.npy"));
+}
+
+#[test]
+fn mirroring_flips_x_and_negates_raw_x_offsets() {
+    let mut rng = StdRng::seed_from_u64(3);
+    let raw: Vec<Vec<f64>> = (0..4)
+        .map(|_| {
+            normal_vec(&mut rng, 2 * 16)
+                .iter()
+                .map(|v| v + 3.0)
+                .collect()
+        })
+        .collect();
+    let ds = MapDataset::from_raw(raw.clone(), 2, 4).unwrap();
+    let m = mirror_x(&ds.maps[0], 2, 4, &[0], &ds.normalization);
+    let mut back = m.clone();
+    ds.normalization.denormalize(&mut back, 16);
+    for y in 0..4 {
+        for x in 0..4 {
+            // Channel 0 (an x offset): mirrored and negated in raw units.
+            assert!((back[y * 4 + x] + raw[0][y * 4 + 3 - x]).abs() < 1e-9);
+            // Channel 1: only mirrored.
+            assert!((back[16 + y * 4 + x] - raw[0][16 + y * 4 + 3 - x]).abs() < 1e-9);
+        }
+    }
+    // An involution.
+    let mm = mirror_x(&m, 2, 4, &[0], &ds.normalization);
+    for (a, b) in mm.iter().zip(&ds.maps[0]) {
+        assert!((a - b).abs() < 1e-9);
+    }
+}
+
+#[test]
+fn pca_recovers_a_low_dimensional_gaussian() {
+    // Data in a 2-D subspace of R^10 with variances 4 and 1.
+    let mut rng = StdRng::seed_from_u64(4);
+    let u: Vec<f64> = (0..10)
+        .map(|i| if i < 5 { 1.0 } else { 0.0 } / 5f64.sqrt())
+        .collect();
+    let v: Vec<f64> = (0..10)
+        .map(|i| if i >= 5 { 1.0 } else { 0.0 } / 5f64.sqrt())
+        .collect();
+    let maps: Vec<Vec<f64>> = (0..400)
+        .map(|_| {
+            let (a, b) = (
+                2.0 * hc_gan::rng::standard_normal(&mut rng),
+                hc_gan::rng::standard_normal(&mut rng),
+            );
+            (0..10).map(|i| 1.0 + a * u[i] + b * v[i]).collect()
+        })
+        .collect();
+    let pca = Pca::fit(&maps, 5).unwrap();
+    assert_eq!(
+        pca.components.len(),
+        2,
+        "only two directions carry variance"
+    );
+    assert!((pca.variances[0] - 4.0).abs() < 0.7, "{:?}", pca.variances);
+    assert!((pca.variances[1] - 1.0).abs() < 0.2, "{:?}", pca.variances);
+    let dot: f64 = pca.components[0].iter().zip(&u).map(|(a, b)| a * b).sum();
+    assert!(dot.abs() > 0.99);
+    // Samples stay in the affine subspace.
+    for s in pca.sample(&mut rng, 5) {
+        let r: Vec<f64> = s.iter().map(|x| x - 1.0).collect();
+        let (pa, pb): (f64, f64) = (
+            r.iter().zip(&u).map(|(a, b)| a * b).sum(),
+            r.iter().zip(&v).map(|(a, b)| a * b).sum(),
+        );
+        let resid: f64 = r
+            .iter()
+            .enumerate()
+            .map(|(i, x)| (x - pa * u[i] - pb * v[i]).powi(2))
+            .sum();
+        assert!(resid < 1e-18);
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("pca.json");
+    pca.save(&p).unwrap();
+    assert_eq!(Pca::load(&p).unwrap().variances, pca.variances);
+}
