@@ -102,8 +102,11 @@ impl TrainConfig {
         Ok(())
     }
 
-    /// Total steps for `kimg`.
+    /// Total steps for `kimg` (rounding up, with a tolerance for `kimg` values that are
+    /// not exact in binary).
     pub fn total_steps(&self) -> u64 {
-        ((self.kimg * 1000.0) / self.batch as f64).ceil() as u64
+        ((self.kimg * 1000.0) / self.batch as f64 - 1e-9)
+            .ceil()
+            .max(0.0) as u64
     }
 }
