@@ -11,9 +11,13 @@ fn main() -> ExitCode {
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
-            // One line: the error and its causes, outermost first.
+            // One line: the error and its causes, outermost first (multi-line messages
+            // from parsers are folded).
             let chain: Vec<String> = err.chain().map(|c| c.to_string()).collect();
-            eprintln!("error: {}", chain.join(": "));
+            let text = chain.join(": ");
+            let folded: Vec<&str> =
+                text.lines().map(str::trim).filter(|l| !l.is_empty()).collect();
+            eprintln!("error: {}", folded.join("; "));
             ExitCode::FAILURE
         }
     }

@@ -93,7 +93,9 @@ impl TrainConfig {
                 self.batch
             )));
         }
-        if let Some(&c) = self.x_offset_channels.iter().find(|&&c| c >= g.channels) {
+        // The x-offset channels only matter when mirroring negates them.
+        let bad_channel = self.x_offset_channels.iter().find(|&&c| c >= g.channels);
+        if let (true, Some(&c)) = (self.mirror, bad_channel) {
             return Err(GanError::Config(format!(
                 "x_offset_channels names channel {c} of {}",
                 g.channels
