@@ -15,8 +15,11 @@ fn main() -> ExitCode {
             // from parsers are folded).
             let chain: Vec<String> = err.chain().map(|c| c.to_string()).collect();
             let text = chain.join(": ");
-            let folded: Vec<&str> =
-                text.lines().map(str::trim).filter(|l| !l.is_empty()).collect();
+            let folded: Vec<&str> = text
+                .lines()
+                .map(str::trim)
+                .filter(|l| !l.is_empty())
+                .collect();
             eprintln!("error: {}", folded.join("; "));
             ExitCode::FAILURE
         }

@@ -18,9 +18,16 @@ fn assert_clean_failure(out: &Output, names: &Path) {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "must fail: {stderr}");
     assert_ne!(out.status.code(), Some(101), "panicked: {stderr}");
-    assert_eq!(stderr.trim().lines().count(), 1, "one-line reason expected: {stderr}");
+    assert_eq!(
+        stderr.trim().lines().count(),
+        1,
+        "one-line reason expected: {stderr}"
+    );
     let name = names.file_name().unwrap().to_string_lossy();
-    assert!(stderr.contains(name.as_ref()), "message must name {name}: {stderr}");
+    assert!(
+        stderr.contains(name.as_ref()),
+        "message must name {name}: {stderr}"
+    );
 }
 
 #[test]
@@ -29,7 +36,11 @@ fn mesh_info_reports_a_closed_manifold_sphere() {
     let path = dir.path().join("sphere.obj");
     write_obj(&path, &icosphere(2)).unwrap();
     let out = headcraft(&["mesh", "info", path.to_str().unwrap(), "--json"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(info["vertices"], 162);
     assert_eq!(info["faces"], 320);
@@ -47,23 +58,53 @@ fn mesh_subdivide_uniform_and_adaptive() {
     write_ply(&input, &icosphere(1), PlyEncoding::BinaryBigEndian).unwrap();
     let out_path = dir.path().join("fine.obj");
     let out = headcraft(&[
-        "mesh", "subdivide", input.to_str().unwrap(), "--levels", "2", "--out",
-        out_path.to_str().unwrap(), "--json",
+        "mesh",
+        "subdivide",
+        input.to_str().unwrap(),
+        "--levels",
+        "2",
+        "--out",
+        out_path.to_str().unwrap(),
+        "--json",
     ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let s: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     // 42 vertices, 120 edges, 80 faces: level 1 -> 162 / 320, level 2 -> 642 / 1280.
-    assert_eq!((s["vertices"].as_u64(), s["faces"].as_u64()), (Some(642), Some(1280)));
-    assert_eq!(hc_geom::io::read_obj(&out_path).unwrap().num_vertices(), 642);
+    assert_eq!(
+        (s["vertices"].as_u64(), s["faces"].as_u64()),
+        (Some(642), Some(1280))
+    );
+    assert_eq!(
+        hc_geom::io::read_obj(&out_path).unwrap().num_vertices(),
+        642
+    );
 
     // Adaptive with a threshold above every edge leaves the mesh as it is; the scale
     // makes the same threshold split edges.
     let adaptive = |scale: &str| {
         let out = headcraft(&[
-            "mesh", "subdivide", input.to_str().unwrap(), "--max-edge", "1.0", "--iterations",
-            "1", "--scale", scale, "--out", out_path.to_str().unwrap(), "--json",
+            "mesh",
+            "subdivide",
+            input.to_str().unwrap(),
+            "--max-edge",
+            "1.0",
+            "--iterations",
+            "1",
+            "--scale",
+            scale,
+            "--out",
+            out_path.to_str().unwrap(),
+            "--json",
         ]);
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         let s: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
         s["vertices"].as_u64().unwrap()
     };
@@ -92,12 +133,25 @@ fn bad_meshes_fail_cleanly_naming_the_file() {
     let unknown = dir.path().join("mesh.stl");
     std::fs::write(&unknown, "solid x").unwrap();
 
-    for path in [&truncated, &garbage, &nan, &out_of_range, &empty, &missing, &unknown] {
+    for path in [
+        &truncated,
+        &garbage,
+        &nan,
+        &out_of_range,
+        &empty,
+        &missing,
+        &unknown,
+    ] {
         let out = headcraft(&["mesh", "info", path.to_str().unwrap()]);
         assert_clean_failure(&out, path);
         let sub = dir.path().join("out.ply");
         let out = headcraft(&[
-            "mesh", "subdivide", path.to_str().unwrap(), "--levels", "1", "--out",
+            "mesh",
+            "subdivide",
+            path.to_str().unwrap(),
+            "--levels",
+            "1",
+            "--out",
             sub.to_str().unwrap(),
         ]);
         assert_clean_failure(&out, path);
