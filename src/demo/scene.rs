@@ -20,7 +20,7 @@ const HALF_AXES: Vec3 = Vec3::new(0.075, 0.095, 0.110);
 
 /// The demo's inputs and their ground truth.
 pub struct Scene {
-    /// The template the fit starts from (Butterfly level 1 of a level-3 icosphere).
+    /// The template the fit starts from (Butterfly level 2 of a level-3 icosphere).
     pub template: TriMesh,
     /// The fine ground-truth surface the scan was taken of.
     pub ground_truth: TriMesh,
@@ -57,7 +57,7 @@ fn with_hair(mesh: &TriMesh) -> Result<TriMesh> {
 
 /// Build the scene: `scan_points` samples, seeded.
 pub fn build(scan_points: usize, seed: u64) -> Result<Scene> {
-    let template = butterfly_uniform(&ellipsoid(&icosphere(3))?, 1)?.mesh;
+    let template = butterfly_uniform(&ellipsoid(&icosphere(3))?, 2)?.mesh;
     let ground_truth = with_hair(&ellipsoid(&icosphere(6))?)?;
     let samples = sample_surface(&ground_truth, scan_points, seed)?;
     let mut rng = StdRng::seed_from_u64(seed ^ 0x5CA7);
