@@ -242,17 +242,21 @@ fn closest_points(c: &mut Criterion) {
         b.iter(|| pool.install(|| black_box(index.raycast_batch(black_box(&rays), f32::INFINITY))))
     });
 
-    if let Some(flame) = flame_template() {
+    // The configuration: 100K points near the level-2 FLAME template (~80K vertices).
+    if let Some(flame) = flame_template()
+        .and_then(|m| hc_geom::subdiv::butterfly_uniform(&m, 2).ok())
+        .map(|s| s.mesh)
+    {
         let index = MeshIndex::build(&flame).expect("FLAME");
         let scale = flame
             .bounding_box()
             .map_or(0.1, |bb| bb.size().max_element());
         let queries = near_surface(&flame, 100_000, 0.01 * scale, 4);
-        g.bench_function("closest_point_100k_flame", |b| {
+        g.bench_function("closest_point_100k_flame_level2", |b| {
             b.iter(|| pool.install(|| black_box(index.closest_points(black_box(&queries)))))
         });
     } else {
-        eprintln!("closest_point_100k_flame skipped: ../shared/data/flame not found");
+        eprintln!("closest_point_100k_flame_level2 skipped: ../shared/data/flame not found");
     }
     g.finish();
 }

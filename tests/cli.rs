@@ -181,3 +181,43 @@ fn bad_arguments_fail_without_panicking() {
         assert!(!out_path.exists());
     }
 }
+
+#[test]
+fn demo_registers_the_synthetic_scan_and_writes_its_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    let run = headcraft(&[
+        "demo",
+        "--out",
+        out.to_str().unwrap(),
+        "--iterations",
+        "40",
+        "--scan-points",
+        "8000",
+        "--json",
+    ]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let s: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    let (before, after) = (
+        s["error_before"]["mean_mm"].as_f64().unwrap(),
+        s["error_after"]["mean_mm"].as_f64().unwrap(),
+    );
+    assert!(
+        after < 0.8 * before,
+        "registration must approach the ground truth: {before} -> {after}"
+    );
+    assert!(s["loss_last"].as_f64().unwrap() < s["loss_first"].as_f64().unwrap());
+    for file in s["files"].as_array().unwrap() {
+        assert!(out.join(file.as_str().unwrap()).is_file(), "missing {file}");
+    }
+    assert_eq!(
+        hc_geom::io::read_mesh(out.join("registered.ply"))
+            .unwrap()
+            .num_vertices(),
+        s["template_vertices"].as_u64().unwrap() as usize
+    );
+}
