@@ -81,47 +81,7 @@ fn read_ply(path: &Path) -> Option<TriMesh> {
 
 /// A unit sphere with 2562 vertices (icosahedron, 3 Butterfly levels, projected, 1 more).
 fn builtin_sphere() -> TriMesh {
-    let t = (1.0 + 5f32.sqrt()) / 2.0;
-    let p: Vec<Vec3> = [
-        [-1.0, t, 0.0],
-        [1.0, t, 0.0],
-        [-1.0, -t, 0.0],
-        [1.0, -t, 0.0],
-        [0.0, -1.0, t],
-        [0.0, 1.0, t],
-        [0.0, -1.0, -t],
-        [0.0, 1.0, -t],
-        [t, 0.0, -1.0],
-        [t, 0.0, 1.0],
-        [-t, 0.0, -1.0],
-        [-t, 0.0, 1.0],
-    ]
-    .iter()
-    .map(|&[x, y, z]| Vec3::new(x, y, z).normalize())
-    .collect();
-    let f = vec![
-        [0, 11, 5],
-        [0, 5, 1],
-        [0, 1, 7],
-        [0, 7, 10],
-        [0, 10, 11],
-        [1, 5, 9],
-        [5, 11, 4],
-        [11, 10, 2],
-        [10, 7, 6],
-        [7, 1, 8],
-        [3, 9, 4],
-        [3, 4, 2],
-        [3, 2, 6],
-        [3, 6, 8],
-        [3, 8, 9],
-        [4, 9, 5],
-        [2, 4, 11],
-        [6, 2, 10],
-        [8, 6, 7],
-        [9, 8, 1],
-    ];
-    let ico = TriMesh::new(p, f, None).unwrap();
+    let ico = hc_geom::mesh::primitives::icosahedron();
     let s = butterfly_uniform(&ico, 3).unwrap().mesh;
     let s = s.map_positions(|p| p.normalize()).unwrap();
     butterfly_uniform(&s, 1).unwrap().mesh

@@ -34,47 +34,7 @@ fn octahedron() -> TriMesh {
 
 /// Unit icosahedron (all 12 vertices of valence 5), outward faces.
 fn icosahedron() -> TriMesh {
-    let t = (1.0 + 5f32.sqrt()) / 2.0;
-    let p: Vec<Vec3> = [
-        [-1.0, t, 0.0],
-        [1.0, t, 0.0],
-        [-1.0, -t, 0.0],
-        [1.0, -t, 0.0],
-        [0.0, -1.0, t],
-        [0.0, 1.0, t],
-        [0.0, -1.0, -t],
-        [0.0, 1.0, -t],
-        [t, 0.0, -1.0],
-        [t, 0.0, 1.0],
-        [-t, 0.0, -1.0],
-        [-t, 0.0, 1.0],
-    ]
-    .iter()
-    .map(|&[x, y, z]| Vec3::new(x, y, z).normalize())
-    .collect();
-    let f = vec![
-        [0, 11, 5],
-        [0, 5, 1],
-        [0, 1, 7],
-        [0, 7, 10],
-        [0, 10, 11],
-        [1, 5, 9],
-        [5, 11, 4],
-        [11, 10, 2],
-        [10, 7, 6],
-        [7, 1, 8],
-        [3, 9, 4],
-        [3, 4, 2],
-        [3, 2, 6],
-        [3, 6, 8],
-        [3, 8, 9],
-        [4, 9, 5],
-        [2, 4, 11],
-        [6, 2, 10],
-        [8, 6, 7],
-        [9, 8, 1],
-    ];
-    TriMesh::new(p, f, None).unwrap()
+    hc_geom::mesh::primitives::icosahedron()
 }
 
 /// Unit cube, two triangles per side, with one UV island per side (a seam on every cube
