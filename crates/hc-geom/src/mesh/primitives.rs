@@ -52,6 +52,21 @@ pub fn icosahedron() -> TriMesh {
     TriMesh::new(positions, faces, None).expect("the icosahedron is a valid mesh")
 }
 
+/// The faces of the regular octahedron on vertices `±x = 0/1, ±y = 2/3, +z = 4, −z = 5`
+/// (counter-clockwise seen from outside): closed, 6 vertices of valence 4, 12 edges.
+pub fn octahedron_faces() -> Vec<[u32; 3]> {
+    vec![
+        [0, 2, 4],
+        [2, 1, 4],
+        [1, 3, 4],
+        [3, 0, 4],
+        [2, 0, 5],
+        [1, 2, 5],
+        [3, 1, 5],
+        [0, 3, 5],
+    ]
+}
+
 /// The unit sphere as an icosahedron whose faces are split 1→4 `levels` times with every new
 /// vertex projected onto the sphere: `10·4^L + 2` vertices, `20·4^L` faces.
 pub fn icosphere(levels: u32) -> TriMesh {

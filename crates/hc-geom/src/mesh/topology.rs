@@ -229,16 +229,7 @@ mod tests {
 
     /// An octahedron: closed, 6 vertices, 12 edges, 8 faces.
     fn octahedron() -> Vec<[u32; 3]> {
-        vec![
-            [0, 2, 4],
-            [2, 1, 4],
-            [1, 3, 4],
-            [3, 0, 4],
-            [2, 0, 5],
-            [1, 2, 5],
-            [3, 1, 5],
-            [0, 3, 5],
-        ]
+        crate::mesh::primitives::octahedron_faces()
     }
 
     #[test]
