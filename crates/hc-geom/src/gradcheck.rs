@@ -8,6 +8,12 @@
 //! Large inputs (network weights) can be checked along random directions instead:
 //! `⟨∇f(x), v⟩` against `(f(x + εv) − f(x − εv)) / 2ε`.
 //!
+//! Near a kink (a norm close to zero, a cotangent of a thin triangle) the function is
+//! smooth but strongly curved, and no single step is both small enough for truncation and
+//! large enough for rounding. [`Difference::Ridders`] then extrapolates a shrinking
+//! sequence of central differences to step zero and keeps the estimate whose own error
+//! estimate is smallest (Ridders 1982; Press et al., *Numerical Recipes* §5.7).
+//!
 //! Inputs must be `f64` tensors on an autodiff device (see
 //! [`crate::backend::cpu_f64_autodiff`]); the checker refuses anything else, because an f32
 //! check cannot reach the tolerances that make it meaningful.
@@ -18,16 +24,43 @@ use rand::{Rng, SeedableRng};
 
 use crate::error::{GeomError, Result};
 
+/// Which finite-difference estimate to compare against.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Difference {
+    /// One central difference with step `eps`: two evaluations per coordinate.
+    Central,
+    /// Ridders' extrapolation: central differences at `eps, eps/shrink, eps/shrink², …`
+    /// (at most `levels` of them) in a Neville tableau; the entry with the smallest error
+    /// estimate wins, and the sequence stops once the error grows. Start `eps` large
+    /// (`1e-3`–`1e-2` of the input's scale). Up to `2·levels` evaluations per coordinate.
+    Ridders { levels: usize, shrink: f64 },
+}
+
+impl Difference {
+    /// Ridders with Numerical Recipes' constants (10 levels, shrink 1.4).
+    pub const RIDDERS: Difference = Difference::Ridders {
+        levels: 10,
+        shrink: 1.4,
+    };
+}
+
 /// How to check.
 #[derive(Clone, Debug)]
 pub struct GradCheckOptions {
-    /// Finite-difference step. Default `1e-6`.
+    /// Finite-difference step (the first step for Ridders). Default `1e-6`.
     pub eps: f64,
+    /// The finite-difference estimate. Default [`Difference::Central`].
+    pub difference: Difference,
     /// Check at most this many coordinates (chosen with `seed`); `None` checks all.
     pub max_coords: Option<usize>,
     /// Relative errors are `|a − n| / max(|a|, |n|, rel_floor)`; the floor keeps
     /// coordinates whose true gradient is zero from dominating. Default `1e-8`.
     pub rel_floor: f64,
+    /// Raises the floor to `scale_floor · max_k |∇f_k|`: rounding in `f(x ± h)` is about
+    /// `1e-16·|f| / h` for every coordinate alike, so a component far below the gradient's
+    /// scale is compared in absolute terms at that scale (PyTorch's `gradcheck` `atol`, made
+    /// relative). Default `0` (off).
+    pub scale_floor: f64,
     /// Seed for the coordinate subset and random directions.
     pub seed: u64,
 }
@@ -36,8 +69,10 @@ impl Default for GradCheckOptions {
     fn default() -> Self {
         GradCheckOptions {
             eps: 1e-6,
+            difference: Difference::Central,
             max_coords: None,
             rel_floor: 1e-8,
+            scale_floor: 0.0,
             seed: 0,
         }
     }
@@ -57,7 +92,14 @@ pub struct GradCheckReport {
 }
 
 impl GradCheckReport {
-    fn new(coords: Vec<usize>, analytic: Vec<f64>, numeric: Vec<f64>, rel_floor: f64) -> Self {
+    fn new(
+        coords: Vec<usize>,
+        analytic: Vec<f64>,
+        numeric: Vec<f64>,
+        options: &GradCheckOptions,
+    ) -> Self {
+        let scale = analytic.iter().fold(0.0f64, |m, a| m.max(a.abs()));
+        let rel_floor = options.rel_floor.max(options.scale_floor * scale);
         let (mut max_abs, mut max_rel, mut worst) = (0.0f64, 0.0f64, 0);
         for (k, (a, n)) in analytic.iter().zip(&numeric).enumerate() {
             let abs = (a - n).abs();
@@ -186,24 +228,21 @@ pub fn check_gradient<const D: usize>(
         }
         _ => (0..n).collect(),
     };
-    let eps = options.eps;
     let mut numeric = Vec::with_capacity(coords.len());
     for &i in &coords {
-        let mut plus = values.clone();
-        plus[i] += eps;
-        let mut minus = values.clone();
-        minus[i] -= eps;
-        let fp = scalar(f(make(plus, shape, &device)))?;
-        let fm = scalar(f(make(minus, shape, &device)))?;
-        numeric.push((fp - fm) / (2.0 * eps));
+        let central = |h: f64| -> Result<f64> {
+            let mut plus = values.clone();
+            plus[i] += h;
+            let mut minus = values.clone();
+            minus[i] -= h;
+            let fp = scalar(f(make(plus, shape, &device)))?;
+            let fm = scalar(f(make(minus, shape, &device)))?;
+            Ok((fp - fm) / (2.0 * h))
+        };
+        numeric.push(finite_difference(central, options)?);
     }
     let analytic = coords.iter().map(|&i| analytic_all[i]).collect();
-    Ok(GradCheckReport::new(
-        coords,
-        analytic,
-        numeric,
-        options.rel_floor,
-    ))
+    Ok(GradCheckReport::new(coords, analytic, numeric, options))
 }
 
 /// Compare `⟨∇f(x), v⟩` with `(f(x + εv) − f(x − εv)) / 2ε` along `num_directions` random
@@ -230,18 +269,71 @@ pub fn check_directional<const D: usize>(
             .max(f64::MIN_POSITIVE);
         v.iter_mut().for_each(|a| *a /= norm);
         let step = |s: f64| -> Vec<f64> { values.iter().zip(&v).map(|(x, d)| x + s * d).collect() };
-        let fp = scalar(f(make(step(options.eps), shape, &device)))?;
-        let fm = scalar(f(make(step(-options.eps), shape, &device)))?;
-        numeric.push((fp - fm) / (2.0 * options.eps));
+        let central = |h: f64| -> Result<f64> {
+            let fp = scalar(f(make(step(h), shape, &device)))?;
+            let fm = scalar(f(make(step(-h), shape, &device)))?;
+            Ok((fp - fm) / (2.0 * h))
+        };
+        numeric.push(finite_difference(central, options)?);
         analytic.push(grad.iter().zip(&v).map(|(g, d)| g * d).sum());
     }
     let coords = (0..num_directions).collect();
-    Ok(GradCheckReport::new(
-        coords,
-        analytic,
-        numeric,
-        options.rel_floor,
-    ))
+    Ok(GradCheckReport::new(coords, analytic, numeric, options))
+}
+
+/// The derivative estimate `options.difference` asks for, from central differences
+/// `central(h)` of one coordinate or direction.
+fn finite_difference(
+    central: impl Fn(f64) -> Result<f64>,
+    options: &GradCheckOptions,
+) -> Result<f64> {
+    match options.difference {
+        Difference::Central => central(options.eps),
+        Difference::Ridders { levels, shrink } => ridders(central, options.eps, levels, shrink),
+    }
+}
+
+/// Ridders' extrapolation of `central(h)` to `h → 0` (Numerical Recipes `dfridr`): row `i`
+/// of the tableau holds the step `h₀/shrinkⁱ`; column `j` cancels the `h^{2j}` term.
+fn ridders(
+    central: impl Fn(f64) -> Result<f64>,
+    h0: f64,
+    levels: usize,
+    shrink: f64,
+) -> Result<f64> {
+    if levels == 0 || shrink <= 1.0 || h0 <= 0.0 {
+        return Err(GeomError::InvalidArgument(format!(
+            "Ridders needs levels ≥ 1, shrink > 1 and a positive step (got {levels}, {shrink}, {h0})"
+        )));
+    }
+    const SAFE: f64 = 2.0;
+    let shrink2 = shrink * shrink;
+    let mut h = h0;
+    let mut previous = vec![central(h)?];
+    let (mut best, mut best_error) = (previous[0], f64::INFINITY);
+    for _ in 1..levels {
+        h /= shrink;
+        let mut row = vec![central(h)?];
+        let mut factor = shrink2;
+        for j in 1..=previous.len() {
+            let value = (row[j - 1] * factor - previous[j - 1]) / (factor - 1.0);
+            factor *= shrink2;
+            let error = (value - row[j - 1])
+                .abs()
+                .max((value - previous[j - 1]).abs());
+            if error <= best_error {
+                (best, best_error) = (value, error);
+            }
+            row.push(value);
+        }
+        let n = row.len();
+        // Higher order made it worse: rounding has taken over, stop shrinking.
+        if (row[n - 1] - previous[n - 2]).abs() >= SAFE * best_error {
+            break;
+        }
+        previous = row;
+    }
+    Ok(best)
 }
 
 /// A `[shape]` f64 tensor with the given row-major values on `device` (for building check

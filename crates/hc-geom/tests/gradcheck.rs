@@ -3,7 +3,9 @@
 
 use burn::tensor::Tensor;
 use hc_geom::backend::cpu_f64_autodiff;
-use hc_geom::gradcheck::{GradCheckOptions, check_directional, check_gradient, f64_tensor};
+use hc_geom::gradcheck::{
+    Difference, GradCheckOptions, check_directional, check_gradient, f64_tensor,
+};
 
 #[test]
 fn accepts_the_gradient_of_a_smooth_function() {
@@ -56,4 +58,66 @@ fn refuses_f32_input() {
         (&dev, burn::tensor::DType::F32),
     );
     assert!(check_gradient(|x: Tensor<1>| x.sum(), &x, &GradCheckOptions::default()).is_err());
+}
+
+/// `f(x) = Σ sqrt(x² + δ²)` at `x = 2δ`: smooth, but its curvature scale is δ. A central
+/// difference with a step of δ/4 is off by ~1e-2 relative; Ridders' extrapolation from the
+/// same first step reaches 1e-9.
+#[test]
+fn ridders_is_exact_near_a_kink_where_one_central_difference_is_not() {
+    let dev = cpu_f64_autodiff().unwrap();
+    let delta = 1e-3;
+    let x = f64_tensor(vec![2.0 * delta, -3.0 * delta], [2], &dev);
+    let f = move |x: Tensor<1>| (x.clone() * x).add_scalar(delta * delta).sqrt().sum();
+    let central = GradCheckOptions {
+        eps: delta / 4.0,
+        ..Default::default()
+    };
+    let ridders = GradCheckOptions {
+        difference: Difference::RIDDERS,
+        ..central.clone()
+    };
+    let c = check_gradient(f, &x, &central).unwrap();
+    assert!(c.max_rel_error > 1e-3, "{c:?}");
+    let r = check_gradient(f, &x, &ridders).unwrap();
+    r.within(1e-9).unwrap();
+    check_directional(f, &x, 3, &ridders)
+        .unwrap()
+        .within(1e-9)
+        .unwrap();
+}
+
+#[test]
+fn scale_floor_compares_tiny_components_against_the_gradient_scale() {
+    let dev = cpu_f64_autodiff().unwrap();
+    let x = f64_tensor(vec![1.0, 1e-9], [2], &dev);
+    // ∂/∂x₁ = 2e-9 is wrong by a factor 2 (detach), tiny beside ∂/∂x₀ = 1.
+    let f = |x: Tensor<1>| {
+        let [a, b] = [x.clone().slice(0..1), x.slice(1..2)];
+        a.sum() + (b.clone() * b.detach()).sum()
+    };
+    let strict = check_gradient(f, &x, &GradCheckOptions::default()).unwrap();
+    assert!(strict.within(1e-3).is_err());
+    let scaled = GradCheckOptions {
+        scale_floor: 1e-6,
+        ..Default::default()
+    };
+    check_gradient(f, &x, &scaled)
+        .unwrap()
+        .within(1e-3)
+        .unwrap();
+}
+
+#[test]
+fn ridders_rejects_bad_parameters() {
+    let dev = cpu_f64_autodiff().unwrap();
+    let x = f64_tensor(vec![1.0], [1], &dev);
+    let bad = GradCheckOptions {
+        difference: Difference::Ridders {
+            levels: 4,
+            shrink: 1.0,
+        },
+        ..Default::default()
+    };
+    assert!(check_gradient(|x: Tensor<1>| x.sum(), &x, &bad).is_err());
 }

@@ -11,7 +11,7 @@ use hc_geom::diff::{
     CotanLaplacian, FaceIndices, UniformLaplacian, face_areas, face_normals, laplacian_smooth,
     mass_matrix_barycentric, vertex_normals,
 };
-use hc_geom::gradcheck::{GradCheckOptions, check_gradient, f64_tensor};
+use hc_geom::gradcheck::{Difference, GradCheckOptions, check_gradient, f64_tensor};
 use hc_geom::loss::{
     ChamferCloud, ChamferDirection, ChamferOptions, FacePairs, MeshEdges, Reduction,
     chamfer_distance, edge_length_loss, edge_loss_headcraft, laplacian_loss_cotan,
@@ -111,51 +111,30 @@ fn rand_vec(n: usize, seed: u64) -> Vec<f64> {
     (0..n).map(|_| rng.random_range(-1.0..1.0)).collect()
 }
 
-/// Central differences, Richardson-extrapolated: `R = (4·N(h/2) − N(h)) / 3` cancels the
-/// `O(h²)` term, leaving `O(h⁴)` truncation (≈ 1e-16 with h = 1e-4) and ≈ 3e-12·|f| rounding,
-/// so 1e-6 relative holds for strongly curved functions (normals, cotangents) and for
-/// quadratic ones alike. Relative errors are against `max(|a|, |n|, 1e-6)`.
-fn richardson<const D: usize>(
+/// The autodiff gradient against Ridders-extrapolated central differences (from a step of
+/// 1e-3, a few hundredths of the grid spacing): near-kink inputs — a vertex whose ‖Δx‖ is
+/// 0.02 while ∂Δx/∂x is ~30 — are strongly curved there, and a single fixed step (even
+/// Richardson's two) leaves ~1e-5 truncation. Relative errors are against
+/// `max(|a|, |n|, 1e-6, 1e-4·max|∇f|)`: rounding in `f(x ± h)` is ~1e-16·|f|/h for every
+/// coordinate (measured: 3e-10 absolute on a −2.3e-4 component of a gradient whose largest
+/// component is O(1), with |f| ~ 100).
+fn ridders_check<const D: usize>(
     f: impl Fn(Tensor<D>) -> Tensor<1>,
     x: &Tensor<D>,
 ) -> Result<(), String> {
-    let at = |eps: f64| {
-        check_gradient(
-            &f,
-            x,
-            &GradCheckOptions {
-                eps,
-                ..GradCheckOptions::default()
-            },
-        )
-        .unwrap()
+    let options = GradCheckOptions {
+        eps: 1e-4,
+        difference: Difference::RIDDERS,
+        rel_floor: 1e-6,
+        scale_floor: 1e-4,
+        ..GradCheckOptions::default()
     };
-    let (coarse, fine) = (at(1e-4), at(5e-5));
-    let mut worst = (0.0f64, 0usize);
-    for (k, (nc, nf)) in coarse.numeric.iter().zip(&fine.numeric).enumerate() {
-        let n = (4.0 * nf - nc) / 3.0;
-        let a = fine.analytic[k];
-        let rel = (a - n).abs() / a.abs().max(n.abs()).max(1e-6);
-        if rel > worst.0 || rel.is_nan() {
-            worst = (rel, k);
-        }
-    }
-    let (rel, k) = worst;
-    if rel <= TOL {
-        Ok(())
-    } else {
-        Err(format!(
-            "gradient mismatch at coordinate {k}: relative error {rel:.3e} (autodiff {:.12e}, \
-             extrapolated finite differences {:.12e})",
-            fine.analytic[k],
-            (4.0 * fine.numeric[k] - coarse.numeric[k]) / 3.0
-        ))
-    }
+    check_gradient(f, x, &options).unwrap().within(TOL)
 }
 
 macro_rules! check {
     ($f:expr, $x:expr) => {{
-        let r = richardson($f, $x);
+        let r = ridders_check($f, $x);
         prop_assert!(r.is_ok(), "{}", r.unwrap_err());
     }};
 }
@@ -163,9 +142,9 @@ macro_rules! check {
 proptest! {
     #![proptest_config(ProptestConfig {
         cases: 6,
-        // Fixed so CI checks the same inputs every run: a random seed once hit a
-        // near-kink input of the uniform Laplacian norm (relative error 1.7e-5;
-        // not yet analysed).
+        // Fixed so CI checks the same inputs every run. With Ridders' differences and the
+        // closest-feature guards, ≥ 60 random cases of every test passed (2026-12-15); edit
+        // `cases` and `rng_seed` here to repeat that.
         rng_seed: proptest::test_runner::RngSeed::Fixed(0x4843_7261_6674),
         ..ProptestConfig::default()
     })]
@@ -346,6 +325,7 @@ proptest! {
         let (pos, faces) = random_grid(3, seed);
         let mut rng = StdRng::seed_from_u64(seed ^ 9);
         let pts: Vec<f64> = (0..6).flat_map(|_| [rng.random_range(0.0..1.0), rng.random_range(0.0..1.0), rng.random_range(-0.5..0.5)]).collect();
+        prop_assume!(closest_feature_stable(&pts, &pos, &faces, true, 1e-3));
         let x = f64_tensor(pts, [6, 3], &d);
         let f = |x: Tensor<2>| {
             let xv = vals(x.clone());
@@ -380,6 +360,7 @@ proptest! {
             samples_to_moving_surface_distance(&s, &x, &fi, &ids, &bary, None, Reduction::Mean).unwrap()
         };
         prop_assume!(samples.chunks_exact(3).all(|p| closest_gap(p, &vals(x.clone()), &faces) > 1e-4));
+        prop_assume!(closest_feature_stable(&samples, &vals(x.clone()), &faces, false, 1e-3));
         check!(f, &x);
     }
 
@@ -498,4 +479,53 @@ fn closest_gap(p: &[f64], pos: &[f64], faces: &[[u32; 3]]) -> f64 {
         .skip(1)
         .find(|(pt, _)| dist2(*pt, &d[0].0) > 1e-16)
         .map_or(f64::INFINITY, |(_, v)| v - d[0].1)
+}
+
+/// The closest feature of the mesh to `p`: the vertices with nonzero barycentric weight at
+/// the closest point (a face, an edge or a vertex), sorted — the same feature whichever of
+/// the faces sharing it was reported.
+fn closest_feature(p: &[f64], pos: &[f64], faces: &[[u32; 3]]) -> Vec<u32> {
+    let (fi, _, w) = closest_on_mesh(p, pos, faces);
+    let mut v: Vec<u32> = (0..3)
+        .filter(|&k| w[k] > 0.0)
+        .map(|k| faces[fi][k])
+        .collect();
+    v.sort_unstable();
+    v
+}
+
+/// True when the closest feature of every query in `queries` is unchanged by moving any
+/// single coordinate of `moved` by ±`delta` (`moved` is the query array itself or the
+/// mesh positions). The squared distance is smooth (a polynomial in the coordinates, over
+/// a rational barycentric map) while the feature is fixed, so the finite-difference steps,
+/// all below `delta`, never straddle a region boundary, where it is only C¹.
+fn closest_feature_stable(
+    queries: &[f64],
+    pos: &[f64],
+    faces: &[[u32; 3]],
+    move_queries: bool,
+    delta: f64,
+) -> bool {
+    let base: Vec<Vec<u32>> = queries
+        .chunks_exact(3)
+        .map(|p| closest_feature(p, pos, faces))
+        .collect();
+    let n = if move_queries {
+        queries.len()
+    } else {
+        pos.len()
+    };
+    (0..n).all(|i| {
+        [delta, -delta].iter().all(|&s| {
+            let (mut q, mut x) = (queries.to_vec(), pos.to_vec());
+            if move_queries {
+                q[i] += s
+            } else {
+                x[i] += s
+            }
+            q.chunks_exact(3)
+                .zip(&base)
+                .all(|(p, b)| closest_feature(p, &x, faces) == *b)
+        })
+    })
 }
