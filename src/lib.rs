@@ -11,6 +11,7 @@
 
 pub mod cli;
 pub mod demo;
+pub mod pipeline;
 pub mod report;
 
 pub use hc_gan;

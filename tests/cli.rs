@@ -192,6 +192,8 @@ fn demo_registers_the_synthetic_scan_and_writes_its_files() {
         out.to_str().unwrap(),
         "--iterations",
         "40",
+        "--stage2-iterations",
+        "20",
         "--scan-points",
         "8000",
         "--json",
@@ -202,15 +204,23 @@ fn demo_registers_the_synthetic_scan_and_writes_its_files() {
         String::from_utf8_lossy(&run.stderr)
     );
     let s: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
-    let (before, after) = (
-        s["error_before"]["mean_mm"].as_f64().unwrap(),
-        s["error_after"]["mean_mm"].as_f64().unwrap(),
+    let mm = |key: &str| s[key]["mean_mm"].as_f64().unwrap();
+    let (before, stage1, after) = (mm("error_before"), mm("error_stage1"), mm("error_after"));
+    assert!(
+        stage1 < 0.8 * before,
+        "stage 1 must approach the ground truth: {before} -> {stage1}"
     );
     assert!(
-        after < 0.8 * before,
-        "registration must approach the ground truth: {before} -> {after}"
+        after < stage1,
+        "stage 2 must improve on stage 1: {stage1} -> {after}"
     );
-    assert!(s["loss_last"].as_f64().unwrap() < s["loss_first"].as_f64().unwrap());
+    for stage in ["stage1_loss", "stage2_loss"] {
+        let l = &s[stage];
+        assert!(
+            l[1].as_f64().unwrap() < l[0].as_f64().unwrap(),
+            "{stage}: {l}"
+        );
+    }
     for file in s["files"].as_array().unwrap() {
         assert!(out.join(file.as_str().unwrap()).is_file(), "missing {file}");
     }

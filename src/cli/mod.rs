@@ -3,6 +3,7 @@
 
 mod mesh;
 mod output;
+mod register;
 
 use clap::{Parser, Subcommand};
 
@@ -23,6 +24,8 @@ pub enum Command {
     /// Inspect and process triangle meshes.
     #[command(subcommand)]
     Mesh(mesh::MeshCommand),
+    /// Two-stage registration of displacements over an NPHM-layout dataset.
+    Register(register::RegisterArgs),
 }
 
 /// Run a parsed command line.
@@ -30,5 +33,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Demo(args) => crate::demo::run(&args),
         Command::Mesh(cmd) => mesh::run(cmd),
+        Command::Register(args) => register::run(&args),
     }
 }

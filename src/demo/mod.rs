@@ -1,8 +1,8 @@
 //! `headcraft demo`: the main job on built-in data, as far as the pipeline exists.
 //!
 //! Today it runs: built-in head-sized template (Butterfly subdivision) → synthetic scan with
-//! known hair displacements, noise and a hole → stage-1 vector-offset registration with the
-//! paper's losses and weights → evaluation against the ground truth → meshes, offsets, a
+//! known hair displacements, noise and a hole → two-stage registration (vector offsets, then
+//! offsets along the stage-1 normals) with the paper's losses and weights → evaluation against the ground truth → meshes, offsets, a
 //! loss log and a loss-curve PNG in one folder. Later stages (UV baking, StyleGAN2, sampling,
 //! inversion, metrics) join as their crates land; `summary.json` lists which ran.
 
@@ -15,7 +15,7 @@ use clap::Args;
 use glam::Vec3;
 use hc_geom::io::{PlyEncoding, PointCloud, write_npy, write_obj, write_ply, write_point_cloud};
 use hc_geom::spatial::MeshIndex;
-use hc_optim::register::{VectorOffsetConfig, fit_vector_offsets};
+use hc_optim::register::{Registration, RegistrationConfig, Scan, Stage, StageConfig};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
@@ -29,6 +29,9 @@ pub struct DemoArgs {
     /// Stage-1 Adam iterations (the paper uses 1000).
     #[arg(long, default_value_t = 300)]
     pub iterations: usize,
+    /// Stage-2 Adam iterations (the paper uses 1000; 0 skips stage 2).
+    #[arg(long, default_value_t = 300)]
+    pub stage2_iterations: usize,
     /// Number of scan points sampled from the ground-truth surface.
     #[arg(long, default_value_t = 40_000)]
     pub scan_points: usize,
@@ -54,10 +57,14 @@ pub struct DemoSummary {
     pub template_vertices: usize,
     pub scan_points: usize,
     pub iterations: usize,
-    pub loss_first: f64,
-    pub loss_last: f64,
-    /// Template vertices (in the fitted region) to the ground-truth surface, before and after.
+    pub stage2_iterations: usize,
+    /// First and last total loss of each stage (their weights differ, so they are kept apart).
+    pub stage1_loss: [f64; 2],
+    pub stage2_loss: [f64; 2],
+    /// Template vertices (in the fitted region) to the ground-truth surface: before, after
+    /// stage 1 and after stage 2.
     pub error_before: SurfaceError,
+    pub error_stage1: SurfaceError,
     pub error_after: SurfaceError,
     pub stages_run: Vec<&'static str>,
     pub stages_pending: Vec<&'static str>,
@@ -67,16 +74,19 @@ pub struct DemoSummary {
 impl crate::cli::Report for DemoSummary {
     fn text(&self) -> String {
         format!(
-            "demo written to {}\n  template {} vertices, scan {} points, {} iterations\n  \
-             loss {:.4} -> {:.4}\n  fitted-region error vs ground truth: mean {:.2} mm -> {:.2} mm \
+            "demo written to {}\n  template {} vertices, scan {} points, {} + {} iterations\n  \
+             stage-1 loss {:.4} -> {:.4}\n  fitted-region error vs ground truth: mean {:.2} mm -> \
+             {:.2} mm (stage 1) -> {:.2} mm (stage 2) \
              (median {:.2} -> {:.2}, max {:.2} -> {:.2})\n  pending stages: {}",
             self.out.display(),
             self.template_vertices,
             self.scan_points,
             self.iterations,
-            self.loss_first,
-            self.loss_last,
+            self.stage2_iterations,
+            self.stage1_loss[0],
+            self.stage1_loss[1],
             self.error_before.mean_mm,
+            self.error_stage1.mean_mm,
             self.error_after.mean_mm,
             self.error_before.median_mm,
             self.error_after.median_mm,
@@ -85,6 +95,15 @@ impl crate::cli::Report for DemoSummary {
             self.stages_pending.join(", ")
         )
     }
+}
+
+/// The first and last total loss of a stage (zeros when it did not run).
+fn first_last(stage: &Option<hc_optim::register::StageResult>) -> [f64; 2] {
+    let h = stage.as_ref().map_or(&[][..], |s| &s.history[..]);
+    [
+        h.first().map_or(0.0, |r| r.total),
+        h.last().map_or(0.0, |r| r.total),
+    ]
 }
 
 fn surface_error(index: &MeshIndex, points: &[Vec3]) -> SurfaceError {
@@ -117,29 +136,57 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         .iter()
         .map(|p| p.z > 0.0)
         .collect();
-    let config = VectorOffsetConfig {
-        iterations: args.iterations,
-        seed: args.seed,
-        ..VectorOffsetConfig::default()
+    let config = RegistrationConfig {
+        stage1: StageConfig {
+            iterations: args.iterations,
+            seed: args.seed,
+            ..StageConfig::paper_stage1()
+        },
+        stage2: StageConfig {
+            iterations: args.stage2_iterations,
+            seed: args.seed ^ 1,
+            ..StageConfig::paper_stage2()
+        },
+        ..RegistrationConfig::default()
     };
-    let bar = ProgressBar::new(args.iterations as u64).with_style(
-        ProgressStyle::with_template("stage 1 {bar:40} {pos}/{len} loss {msg} [{elapsed}]")
+    let total = args.iterations + args.stage2_iterations;
+    let bar = ProgressBar::new(total as u64).with_style(
+        ProgressStyle::with_template("{prefix} {bar:40} {pos}/{len} loss {msg} [{elapsed}]")
             .map_err(|e| anyhow::anyhow!("progress style: {e}"))?,
     );
     let device = hc_geom::backend::cpu_autodiff();
-    let fit = fit_vector_offsets(
-        &scene.template,
-        &free,
-        &scene.scan_points,
-        &scene.scan_normals,
-        &config,
-        &device,
-        |r| {
-            bar.set_message(format!("{:.4}", r.total));
-            bar.inc(1);
-        },
-    )?;
+    let scan = Scan::from_points(scene.scan_points.clone(), scene.scan_normals.clone())?;
+    // Stage 2 may move every vertex: the built-in head has no ears or eyeballs to pin.
+    let everywhere = vec![true; free.len()];
+    let registration =
+        Registration::new(&scene.template, &scan, &free, &everywhere, &config, &device)?;
+    let fit = registration.run(|stage, r| {
+        bar.set_prefix(match stage {
+            Stage::One => "stage 1",
+            Stage::Two => "stage 2",
+        });
+        bar.set_message(format!("{:.4}", r.total));
+        bar.inc(1);
+    })?;
     bar.finish_and_clear();
+    let history: Vec<_> = fit
+        .stage1
+        .iter()
+        .chain(&fit.stage2)
+        .flat_map(|s| s.history.iter().copied())
+        .collect();
+    let stage1_mesh = match &fit.stage1 {
+        Some(s) => scene.template.with_positions(
+            scene
+                .template
+                .positions()
+                .iter()
+                .zip(&s.offsets)
+                .map(|(p, d)| *p + *d)
+                .collect(),
+        )?,
+        None => scene.template.clone(),
+    };
 
     let gt_index = MeshIndex::build(&scene.ground_truth)?;
     let region = |m: &hc_geom::TriMesh| -> Vec<Vec3> {
@@ -151,6 +198,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
             .collect()
     };
     let error_before = surface_error(&gt_index, &region(&scene.template));
+    let error_stage1 = surface_error(&gt_index, &region(&stage1_mesh));
     let error_after = surface_error(&gt_index, &region(&fit.registered));
 
     write_obj(out.join("template.obj"), &scene.template)?;
@@ -172,16 +220,18 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     let offsets = ndarray::ArrayD::from_shape_vec(vec![fit.offsets.len(), 3], flat)
         .context("offsets array")?;
     write_npy(out.join("offsets.npy"), &offsets)?;
-    let mut csv = String::from("iteration,total,chamfer,edge,laplacian\n");
-    for r in &fit.history {
-        csv += &format!(
-            "{},{},{},{},{}\n",
-            r.iteration, r.total, r.chamfer, r.edge, r.laplacian
-        );
+    let mut csv = String::from("stage,iteration,total,chamfer,edge,laplacian\n");
+    for (stage, s) in [(1, &fit.stage1), (2, &fit.stage2)] {
+        for r in s.iter().flat_map(|s| &s.history) {
+            csv += &format!(
+                "{stage},{},{},{},{},{}\n",
+                r.iteration, r.total, r.chamfer, r.edge, r.laplacian
+            );
+        }
     }
     hc_geom::io::write_atomic(out.join("loss.csv"), csv.as_bytes())?;
     let col = |f: fn(&hc_optim::register::LossRecord) -> f64| -> Vec<f64> {
-        fit.history.iter().map(f).collect()
+        history.iter().map(f).collect()
     };
     let (total, chamfer, edge, lap) = (
         col(|r| r.total),
@@ -214,25 +264,27 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         true,
     )?;
     let config_toml = toml::to_string(&config).context("serialising the config")?;
-    hc_geom::io::write_atomic(out.join("stage1.toml"), config_toml.as_bytes())?;
+    hc_geom::io::write_atomic(out.join("registration.toml"), config_toml.as_bytes())?;
 
     let summary = DemoSummary {
         out: out.clone(),
         template_vertices: scene.template.num_vertices(),
         scan_points: scene.scan_points.len(),
         iterations: args.iterations,
-        loss_first: fit.history.first().map_or(0.0, |r| r.total),
-        loss_last: fit.history.last().map_or(0.0, |r| r.total),
+        stage2_iterations: args.stage2_iterations,
+        stage1_loss: first_last(&fit.stage1),
+        stage2_loss: first_last(&fit.stage2),
         error_before,
+        error_stage1,
         error_after,
         stages_run: vec![
             "synthetic scan",
             "butterfly subdivision",
             "stage-1 registration",
+            "stage-2 registration",
         ],
         stages_pending: vec![
             "procedural head model",
-            "stage-2 registration",
             "UV baking",
             "StyleGAN2 training",
             "sampling and animation",
@@ -247,7 +299,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
             "offsets.npy",
             "loss.csv",
             "loss.png",
-            "stage1.toml",
+            "registration.toml",
             "summary.json",
         ],
     };

@@ -1,5 +1,14 @@
-//! Registration of free displacements onto a template (the paper's Sec. 3.1).
+//! Registration of free displacements onto a template (the paper's Sec. 3.1): stage 1
+//! vector offsets, stage 2 offsets along the stage-1 normals, each an Adam fit of a data
+//! term plus HeadCraft's edge and Laplacian regularisers.
 
-mod vector_offsets;
+mod config;
+mod data_term;
+mod scan;
+mod stage;
+mod two_stage;
 
-pub use vector_offsets::{LossRecord, VectorOffsetConfig, VectorOffsetFit, fit_vector_offsets};
+pub use config::{DataTerm, NormalOffsets, RegistrationConfig, StageConfig, Stages};
+pub use scan::Scan;
+pub use stage::{LossRecord, StageFitter};
+pub use two_stage::{Registration, RegistrationResult, Stage, StageResult};

@@ -1,0 +1,163 @@
+//! Every knob of the two-stage registration, defaulting to the paper and the official code
+//! (`headcraft-reference.md` §2–3), serialisable as TOML beside each output.
+
+use serde::{Deserialize, Serialize};
+
+/// One Adam stage: its iterations, learning rate, loss weights and pruning thresholds (all
+/// in working units, see [`RegistrationConfig::working_scale`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct StageConfig {
+    /// Adam iterations. Paper: 1000 (both stages).
+    pub iterations: usize,
+    /// Adam learning rate. Paper: 3e-2 (stage 1), 3e-4 (stage 2).
+    pub learning_rate: f64,
+    /// Weight of the data term (pruned Chamfer or point-to-surface). Paper: 2000 / 20000.
+    pub chamfer_weight: f64,
+    /// Weight of HeadCraft's edge term on the offsets. Paper: 200000 / 20000.
+    pub edge_weight: f64,
+    /// Weight of HeadCraft's uniform Laplacian term on the offsets. Paper: 10000 / 10000.
+    pub laplacian_weight: f64,
+    /// Pairs with squared distance ≥ this are pruned. Paper: 3.0 / 1.0.
+    pub max_dist2: f64,
+    /// Pairs with `1 − |cos(n_a, n_b)|` ≥ this are pruned. Paper: 1.0 (only perpendicular
+    /// normals are dropped).
+    pub max_normal_deviation: f64,
+    /// Standard deviation of the initial parameters. Official code: 1e-4.
+    pub init_std: f64,
+    /// Seed of the initial parameters.
+    pub seed: u64,
+}
+
+impl StageConfig {
+    /// The paper's stage 1: vector offsets, strong regularisation.
+    pub fn paper_stage1() -> Self {
+        StageConfig {
+            iterations: 1000,
+            learning_rate: 3e-2,
+            chamfer_weight: 2000.0,
+            edge_weight: 200_000.0,
+            laplacian_weight: 10_000.0,
+            max_dist2: 3.0,
+            max_normal_deviation: 1.0,
+            init_std: 1e-4,
+            seed: 0,
+        }
+    }
+
+    /// The paper's stage 2: offsets along the stage-1 normals, fine detail.
+    pub fn paper_stage2() -> Self {
+        StageConfig {
+            iterations: 1000,
+            learning_rate: 3e-4,
+            chamfer_weight: 20_000.0,
+            edge_weight: 20_000.0,
+            laplacian_weight: 10_000.0,
+            max_dist2: 1.0,
+            max_normal_deviation: 1.0,
+            init_std: 1e-4,
+            seed: 1,
+        }
+    }
+}
+
+impl Default for StageConfig {
+    fn default() -> Self {
+        StageConfig::paper_stage1()
+    }
+}
+
+/// How stage 2 parametrises its offsets along the stage-1 normals `N`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum NormalOffsets {
+    /// The paper: `D₂ = D₁ + N ⊙ α` with one scalar `α` per vertex.
+    Scalar,
+    /// The official code's quirk: a 3-vector `a` per vertex, `D₂ = D₁ + N ⊙ a` elementwise
+    /// (for parity with released registrations).
+    PerAxis,
+}
+
+/// The data term of both stages.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DataTerm {
+    /// HeadCraft's pruned bidirectional squared Chamfer between template vertices and scan
+    /// points (depends on the scan's tessellation density).
+    Chamfer,
+    /// Bidirectional squared point-to-surface distance: template vertices to the scan
+    /// surface and scan points to the moving template surface, pruned by distance only.
+    /// Independent of the scan's tessellation; needs a scan mesh with faces.
+    PointToSurface,
+}
+
+/// Which stages run: the full method or one of the paper's Fig. 5 ablations.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Stages {
+    /// Stage 1 then stage 2 (the paper).
+    Both,
+    /// Fig. 5 (a): vector offsets only ("too smooth").
+    Stage1Only,
+    /// Fig. 5 (b): offsets along the template normals only ("spikes").
+    Stage2Only,
+    /// Fig. 5 (c): both stages, stage 1 with its edge and Laplacian weights multiplied by
+    /// [`RegistrationConfig::weak_regularisation`].
+    WeakStage1,
+}
+
+/// The two-stage registration's configuration (the paper's defaults).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RegistrationConfig {
+    /// Working units per input unit: 120 for FLAME metres (NPHM ×30), the space the
+    /// paper's weights and thresholds were tuned in. Inputs and outputs stay in FLAME
+    /// metres; the fit scales internally.
+    pub working_scale: f32,
+    /// Which stages run.
+    pub stages: Stages,
+    /// Factor on stage 1's edge and Laplacian weights for [`Stages::WeakStage1`].
+    /// The paper gives no value ("smaller λ"); default 0.01.
+    pub weak_regularisation: f64,
+    /// The data term.
+    pub data_term: DataTerm,
+    /// Stage 2's parametrisation.
+    pub normal_offsets: NormalOffsets,
+    pub stage1: StageConfig,
+    pub stage2: StageConfig,
+}
+
+impl Default for RegistrationConfig {
+    fn default() -> Self {
+        RegistrationConfig {
+            working_scale: 120.0,
+            stages: Stages::Both,
+            weak_regularisation: 0.01,
+            data_term: DataTerm::Chamfer,
+            normal_offsets: NormalOffsets::Scalar,
+            stage1: StageConfig::paper_stage1(),
+            stage2: StageConfig::paper_stage2(),
+        }
+    }
+}
+
+impl RegistrationConfig {
+    /// The stage-1 settings in effect (weakened for [`Stages::WeakStage1`]).
+    pub fn effective_stage1(&self) -> StageConfig {
+        let mut s = self.stage1.clone();
+        if self.stages == Stages::WeakStage1 {
+            s.edge_weight *= self.weak_regularisation;
+            s.laplacian_weight *= self.weak_regularisation;
+        }
+        s
+    }
+
+    /// Whether stage 1 / stage 2 run.
+    pub fn runs(&self) -> (bool, bool) {
+        match self.stages {
+            Stages::Both | Stages::WeakStage1 => (true, true),
+            Stages::Stage1Only => (true, false),
+            Stages::Stage2Only => (false, true),
+        }
+    }
+}

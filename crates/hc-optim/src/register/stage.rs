@@ -1,0 +1,221 @@
+//! One Adam stage of the registration: offsets `D(θ)` of a template fitted to a scan by
+//! minimising `w_d · Data(T + D) + w_e · Edge(D) + w_l · Laplacian(D)` (Sevastopolsky et al.
+//! 2025, Sec. 3.1; the terms are documented in `hc_geom::loss`).
+//!
+//! Stage 1 learns vector offsets `D = θ ⊙ m` (`θ` `[V, 3]`); stage 2 offsets along fixed
+//! normals `N` on top of stage 1's `D₁`: `D = D₁ + N ⊙ (θ ⊙ m)` with `θ` `[V, 1]` (the
+//! paper) or `[V, 3]` (the official code). `m` is the stage's free-vertex mask, so frozen
+//! vertices keep exactly the offset they start with. The regularisers act on the total
+//! offset `D`, as the official code does.
+
+use burn::optim::{Adam, AdamConfig, AdamState, Optimizer};
+use burn::tensor::{DType, Device, Tensor};
+use glam::Vec3;
+use hc_geom::GeomError;
+use hc_geom::diff::{FaceIndices, UniformLaplacian, vertex_normals};
+use hc_geom::loss::{Reduction, edge_loss_headcraft, laplacian_loss_headcraft};
+use hc_geom::tensor::{floats_to_tensor, points_to_tensor, tensor_to_f64, tensor_to_points};
+use serde::{Deserialize, Serialize};
+
+use super::config::{NormalOffsets, StageConfig};
+use super::data_term::DataTarget;
+
+/// The weighted terms of one iteration (working units).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LossRecord {
+    pub iteration: usize,
+    pub total: f64,
+    pub chamfer: f64,
+    pub edge: f64,
+    pub laplacian: f64,
+}
+
+/// What a stage optimises.
+#[derive(Clone, Debug)]
+pub(crate) enum Parametrisation {
+    /// `D = θ ⊙ m`.
+    Vector,
+    /// `D = D₁ + N ⊙ (θ ⊙ m)`: `start` `D₁` and `normals` `N` are `[V, 3]` constants.
+    AlongNormals {
+        start: Tensor<2>,
+        normals: Tensor<2>,
+        mode: NormalOffsets,
+    },
+}
+
+/// An Adam stage in progress: call [`StageFitter::step`] `config.iterations` times (or
+/// fewer), then read [`StageFitter::offsets`].
+pub struct StageFitter<'a> {
+    config: StageConfig,
+    target: &'a DataTarget,
+    faces: &'a FaceIndices,
+    laplacian: &'a UniformLaplacian,
+    base: Tensor<2>,
+    mask: Tensor<2>,
+    parametrisation: Parametrisation,
+    theta: Tensor<2>,
+    adam: Adam,
+    state: Option<AdamState<2>>,
+    iteration: usize,
+    scale: f32,
+}
+
+impl<'a> StageFitter<'a> {
+    /// `base`: template positions `[V, 3]` (working units, on an autodiff `device`);
+    /// `free`: `[V]`; `scale`: working units per input unit (for [`Self::offsets`]).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn new(
+        config: &StageConfig,
+        target: &'a DataTarget,
+        faces: &'a FaceIndices,
+        laplacian: &'a UniformLaplacian,
+        base: Tensor<2>,
+        free: &[bool],
+        parametrisation: Parametrisation,
+        scale: f32,
+    ) -> Result<Self, GeomError> {
+        let [v, _] = base.dims();
+        if free.len() != v {
+            return Err(GeomError::ShapeMismatch(format!(
+                "the template has {v} vertices but the free-vertex mask has {}",
+                free.len()
+            )));
+        }
+        let (device, dtype) = (base.device(), base.dtype());
+        let mask = floats_to_tensor(
+            free.iter().map(|&f| if f { 1.0 } else { 0.0 }).collect(),
+            [v, 1],
+            &device,
+            dtype,
+        );
+        let width = match &parametrisation {
+            Parametrisation::AlongNormals {
+                mode: NormalOffsets::Scalar,
+                ..
+            } => 1,
+            _ => 3,
+        };
+        let theta = floats_to_tensor(
+            gaussian(v * width, config.init_std, config.seed),
+            [v, width],
+            &device,
+            dtype,
+        ) * mask.clone();
+        let adam = AdamConfig::new()
+            .with_beta_1(0.9)
+            .with_beta_2(0.999)
+            .with_epsilon(1e-8)
+            .build();
+        Ok(StageFitter {
+            config: config.clone(),
+            target,
+            faces,
+            laplacian,
+            base,
+            mask,
+            parametrisation,
+            theta,
+            adam,
+            state: None,
+            iteration: 0,
+            scale,
+        })
+    }
+
+    /// The total offsets `D(θ)` `[V, 3]` (working units).
+    fn offsets_of(&self, theta: Tensor<2>) -> Tensor<2> {
+        let free = theta * self.mask.clone();
+        match &self.parametrisation {
+            Parametrisation::Vector => free,
+            Parametrisation::AlongNormals { start, normals, .. } => {
+                start.clone() + normals.clone() * free
+            }
+        }
+    }
+
+    /// Iterations done so far.
+    pub fn iteration(&self) -> usize {
+        self.iteration
+    }
+
+    /// The configured number of iterations.
+    pub fn iterations(&self) -> usize {
+        self.config.iterations
+    }
+
+    /// One Adam iteration: search (outside the graph), loss, backward, update. Errors on a
+    /// non-finite loss, naming the iteration and the terms.
+    pub fn step(&mut self) -> Result<LossRecord, GeomError> {
+        let c = &self.config;
+        let theta = self.theta.clone().require_grad();
+        let offsets = self.offsets_of(theta.clone());
+        let moving = self.base.clone() + offsets.clone();
+        let normals = vertex_normals(&moving.clone().detach(), self.faces, 1e-12);
+        let data = self
+            .target
+            .loss(moving, normals, c.max_dist2, c.max_normal_deviation)?;
+        let edge = edge_loss_headcraft(&offsets, self.faces, Reduction::Mean)?;
+        let lap = laplacian_loss_headcraft(&offsets, self.laplacian, 1e-12)?;
+        let terms = [
+            data.mul_scalar(c.chamfer_weight),
+            edge.mul_scalar(c.edge_weight),
+            lap.mul_scalar(c.laplacian_weight),
+        ];
+        let values = tensor_to_f64(Tensor::cat(
+            terms.iter().map(|t| t.clone().detach()).collect(),
+            0,
+        ))?;
+        let record = LossRecord {
+            iteration: self.iteration,
+            total: values.iter().sum(),
+            chamfer: values[0],
+            edge: values[1],
+            laplacian: values[2],
+        };
+        if !record.total.is_finite() {
+            return Err(GeomError::InvalidArgument(format!(
+                "the registration loss became non-finite at iteration {} ({record:?})",
+                self.iteration
+            )));
+        }
+        let [d, e, l] = terms;
+        let grads = (d + e + l).backward();
+        let grad = theta
+            .grad(&grads)
+            .ok_or_else(|| GeomError::InvalidArgument("the offsets received no gradient".into()))?;
+        let (next, state) = self
+            .adam
+            .step(c.learning_rate, theta.inner(), grad, self.state.take());
+        self.theta = next.autodiff() * self.mask.clone();
+        self.state = state;
+        self.iteration += 1;
+        Ok(record)
+    }
+
+    /// The current total offsets `[V]` in input units (zero, or the stage's starting
+    /// offset, at frozen vertices).
+    pub fn offsets(&self) -> Result<Vec<Vec3>, GeomError> {
+        let d = tensor_to_points(self.offsets_of(self.theta.clone()).detach())?;
+        let inv = 1.0 / self.scale;
+        Ok(d.into_iter().map(|x| x * inv).collect())
+    }
+}
+
+/// `points` (`[V]`) scaled by `s` as a `[V, 3]` tensor.
+pub(crate) fn scaled_tensor(points: &[Vec3], s: f32, device: &Device, dtype: DType) -> Tensor<2> {
+    let scaled: Vec<Vec3> = points.iter().map(|p| *p * s).collect();
+    points_to_tensor(&scaled, device, dtype)
+}
+
+/// `n` samples of N(0, std²), seeded (Box–Muller on a seeded `StdRng`).
+fn gaussian(n: usize, std: f64, seed: u64) -> Vec<f64> {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    (0..n)
+        .map(|_| {
+            let u1: f64 = rng.random_range(f64::MIN_POSITIVE..1.0);
+            let u2: f64 = rng.random();
+            std * (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+        })
+        .collect()
+}

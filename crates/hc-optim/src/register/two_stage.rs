@@ -1,0 +1,234 @@
+//! HeadCraft's two-stage registration (Sec. 3.1): vector offsets with strong
+//! regularisation on the stage-1 region, then offsets along the stage-1 normals on the
+//! stage-2 region. Inputs and outputs in FLAME metres; the stages run in working units
+//! ([`RegistrationConfig::working_scale`]) so the paper's weights apply as published.
+
+use burn::tensor::Device;
+use glam::Vec3;
+use hc_geom::diff::{FaceIndices, UniformLaplacian};
+use hc_geom::mesh::per_vertex_normals;
+use hc_geom::{GeomError, TriMesh};
+use serde::{Deserialize, Serialize};
+
+use super::config::{NormalOffsets, RegistrationConfig};
+use super::data_term::DataTarget;
+use super::scan::Scan;
+use super::stage::{LossRecord, Parametrisation, StageFitter, scaled_tensor};
+
+/// Which stage a progress report or a result belongs to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Stage {
+    One,
+    Two,
+}
+
+/// A finished stage.
+#[derive(Clone, Debug)]
+pub struct StageResult {
+    /// `[V]` total offsets after the stage (input units).
+    pub offsets: Vec<Vec3>,
+    /// One record per iteration.
+    pub history: Vec<LossRecord>,
+}
+
+/// A finished registration.
+#[derive(Clone, Debug)]
+pub struct RegistrationResult {
+    pub stage1: Option<StageResult>,
+    pub stage2: Option<StageResult>,
+    /// `[V]` final offsets (input units; zero where both stages froze the vertex).
+    pub offsets: Vec<Vec3>,
+    /// The template moved by [`Self::offsets`].
+    pub registered: TriMesh,
+}
+
+/// A template, a scan and the regions each stage may move, ready to fit.
+pub struct Registration {
+    config: RegistrationConfig,
+    template: TriMesh,
+    stage1_free: Vec<bool>,
+    stage2_free: Vec<bool>,
+    target: DataTarget,
+    faces: FaceIndices,
+    laplacian: UniformLaplacian,
+    device: Device,
+}
+
+impl Registration {
+    /// - `template`: the (subdivided, fitted) template, `[V]` vertices, FLAME metres;
+    /// - `scan`: the target, FLAME metres;
+    /// - `stage1_free`, `stage2_free`: `[V]`, `true` where each stage may move a vertex;
+    /// - `device`: any burn device (autodiff is enabled on it here).
+    pub fn new(
+        template: &TriMesh,
+        scan: &Scan,
+        stage1_free: &[bool],
+        stage2_free: &[bool],
+        config: &RegistrationConfig,
+        device: &Device,
+    ) -> Result<Self, GeomError> {
+        let v = template.num_vertices();
+        for (name, mask) in [("stage-1", stage1_free), ("stage-2", stage2_free)] {
+            if mask.len() != v {
+                return Err(GeomError::ShapeMismatch(format!(
+                    "the template has {v} vertices but the {name} mask has {}",
+                    mask.len()
+                )));
+            }
+        }
+        let s = config.working_scale;
+        if !(s.is_finite() && s > 0.0) {
+            return Err(GeomError::InvalidArgument(format!(
+                "the working scale must be positive, got {s}"
+            )));
+        }
+        let device = device.clone().autodiff();
+        let working_template = template.map_positions(|p| p * s)?;
+        let target = DataTarget::new(
+            config.data_term,
+            &scan.scaled(s)?,
+            &working_template,
+            &device,
+        )?;
+        Ok(Registration {
+            config: config.clone(),
+            template: template.clone(),
+            stage1_free: stage1_free.to_vec(),
+            stage2_free: stage2_free.to_vec(),
+            target,
+            faces: FaceIndices::new(v, template.faces(), &device)?,
+            laplacian: UniformLaplacian::new(v, template.faces(), &device)?,
+            device,
+        })
+    }
+
+    fn base(&self, offsets: Option<&[Vec3]>) -> burn::tensor::Tensor<2> {
+        let dtype = hc_geom::backend::default_float_dtype(&self.device);
+        let points: Vec<Vec3> = match offsets {
+            Some(d) => self
+                .template
+                .positions()
+                .iter()
+                .zip(d)
+                .map(|(p, d)| *p + *d)
+                .collect(),
+            None => self.template.positions().to_vec(),
+        };
+        scaled_tensor(&points, self.config.working_scale, &self.device, dtype)
+    }
+
+    /// Stage 1 from zero offsets (with the weakened weights of the Fig. 5 (c) ablation).
+    pub fn stage1(&self) -> Result<StageFitter<'_>, GeomError> {
+        StageFitter::new(
+            &self.config.effective_stage1(),
+            &self.target,
+            &self.faces,
+            &self.laplacian,
+            self.base(None),
+            &self.stage1_free,
+            Parametrisation::Vector,
+            self.config.working_scale,
+        )
+    }
+
+    /// Stage 2 from the stage-1 offsets `start` (`[V]`, input units; zeros for the
+    /// stage-2-only ablation): offsets along the area-weighted normals of `template + start`,
+    /// which stay fixed during the stage.
+    pub fn stage2(&self, start: &[Vec3]) -> Result<StageFitter<'_>, GeomError> {
+        let v = self.template.num_vertices();
+        if start.len() != v {
+            return Err(GeomError::ShapeMismatch(format!(
+                "stage 2 starts from {} offsets for a template of {v} vertices",
+                start.len()
+            )));
+        }
+        let dtype = hc_geom::backend::default_float_dtype(&self.device);
+        let surface = self.template.with_positions(
+            self.template
+                .positions()
+                .iter()
+                .zip(start)
+                .map(|(p, d)| *p + *d)
+                .collect(),
+        )?;
+        let normals = scaled_tensor(&per_vertex_normals(&surface), 1.0, &self.device, dtype);
+        let s = self.config.working_scale;
+        StageFitter::new(
+            &self.config.stage2,
+            &self.target,
+            &self.faces,
+            &self.laplacian,
+            self.base(None),
+            &self.stage2_free,
+            Parametrisation::AlongNormals {
+                start: scaled_tensor(start, s, &self.device, dtype),
+                normals,
+                mode: self.config.normal_offsets,
+            },
+            s,
+        )
+    }
+
+    /// Run the configured stages; `progress(stage, record)` after every iteration.
+    pub fn run(
+        &self,
+        mut progress: impl FnMut(Stage, &LossRecord),
+    ) -> Result<RegistrationResult, GeomError> {
+        let (one, two) = self.config.runs();
+        let v = self.template.num_vertices();
+        let mut offsets = vec![Vec3::ZERO; v];
+        let run_stage = |mut fitter: StageFitter<'_>,
+                         stage: Stage,
+                         progress: &mut dyn FnMut(Stage, &LossRecord)|
+         -> Result<StageResult, GeomError> {
+            let mut history = Vec::with_capacity(fitter.iterations());
+            while fitter.iteration() < fitter.iterations() {
+                let record = fitter.step()?;
+                progress(stage, &record);
+                history.push(record);
+            }
+            Ok(StageResult {
+                offsets: fitter.offsets()?,
+                history,
+            })
+        };
+        let stage1 = if one {
+            let r = run_stage(self.stage1()?, Stage::One, &mut progress)?;
+            offsets = r.offsets.clone();
+            Some(r)
+        } else {
+            None
+        };
+        let stage2 = if two {
+            let r = run_stage(self.stage2(&offsets)?, Stage::Two, &mut progress)?;
+            offsets = r.offsets.clone();
+            Some(r)
+        } else {
+            None
+        };
+        let registered = self.template.with_positions(
+            self.template
+                .positions()
+                .iter()
+                .zip(&offsets)
+                .map(|(p, d)| *p + *d)
+                .collect(),
+        )?;
+        Ok(RegistrationResult {
+            stage1,
+            stage2,
+            offsets,
+            registered,
+        })
+    }
+
+    /// The configuration in effect.
+    pub fn config(&self) -> &RegistrationConfig {
+        &self.config
+    }
+
+    /// Whether stage 2 learns one scalar per vertex (the paper) or three (the code).
+    pub fn normal_offsets(&self) -> NormalOffsets {
+        self.config.normal_offsets
+    }
+}

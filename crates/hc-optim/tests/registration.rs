@@ -1,0 +1,241 @@
+//! Two-stage registration on constructed data: a head-sized sphere registered to a bumpy
+//! sphere scan of another tessellation. Checks what the stages promise: frozen vertices
+//! keep exactly their offsets, stage 2 moves only along the stage-1 normals (scalar mode),
+//! each stage lowers the distance to the true surface, and bad inputs are refused.
+
+use glam::Vec3;
+use hc_geom::TriMesh;
+use hc_geom::mesh::per_vertex_normals;
+use hc_geom::mesh::primitives::icosphere;
+use hc_geom::spatial::MeshIndex;
+use hc_optim::register::{
+    DataTerm, NormalOffsets, Registration, RegistrationConfig, Scan, StageConfig, Stages,
+};
+
+const RADIUS: f32 = 0.1;
+
+/// The true surface: a sphere of `RADIUS` with a smooth cap bulge (up to 15 mm, "hair")
+/// and a fine ripple (0.6 mm), tessellated by a rotated icosphere (so no scan shares the
+/// template's vertices).
+fn truth(levels: u32) -> TriMesh {
+    let q = glam::Quat::from_euler(glam::EulerRot::XYZ, 0.3, 0.5, 0.7);
+    icosphere(levels)
+        .map_positions(|p| {
+            let n = (q * p).normalize();
+            let cap = 0.015 * n.z.max(0.0).powi(2);
+            let ripple = 0.0006 * (9.0 * n.x).sin() * (9.0 * n.y).cos();
+            n * (RADIUS + cap + ripple)
+        })
+        .unwrap()
+}
+
+/// 10,242 vertices: the paper's weights were tuned at ~96K vertices, and its edge term
+/// grows relative to the data term on coarse meshes (a smooth field's edge differences
+/// scale with the edge length; on 642 vertices stage 1 stalls at a fifth of the bulge).
+fn template() -> TriMesh {
+    icosphere(5)
+        .map_positions(|p| p.normalize() * RADIUS)
+        .unwrap()
+}
+
+fn config(stages: Stages, data_term: DataTerm, mode: NormalOffsets) -> RegistrationConfig {
+    RegistrationConfig {
+        stages,
+        data_term,
+        normal_offsets: mode,
+        stage1: StageConfig {
+            iterations: 100,
+            ..StageConfig::paper_stage1()
+        },
+        stage2: StageConfig {
+            iterations: 60,
+            // The paper's 3e-4 is tuned for 1000 iterations; converge in 60 here.
+            learning_rate: 3e-3,
+            ..StageConfig::paper_stage2()
+        },
+        ..RegistrationConfig::default()
+    }
+}
+
+fn mean_error_mm(index: &MeshIndex, template: &TriMesh, offsets: &[Vec3]) -> f64 {
+    let pts: Vec<Vec3> = template
+        .positions()
+        .iter()
+        .zip(offsets)
+        .map(|(p, d)| *p + *d)
+        .collect();
+    let hits = index.closest_points(&pts);
+    hits.iter().map(|h| (h.dist2 as f64).sqrt()).sum::<f64>() / hits.len() as f64 * 1000.0
+}
+
+#[test]
+fn both_stages_approach_the_true_surface_and_frozen_vertices_stay_put() {
+    let t = template();
+    let gt = truth(6);
+    let scan = Scan::from_mesh(truth(5)).unwrap();
+    let v = t.num_vertices();
+    // Stage 1 moves the upper half; stage 2 everything but a "pinned" patch at the bottom.
+    let free1: Vec<bool> = t.positions().iter().map(|p| p.z > 0.0).collect();
+    let free2: Vec<bool> = t.positions().iter().map(|p| p.z > -0.08).collect();
+    let device = hc_geom::backend::cpu_autodiff();
+    let cfg = config(Stages::Both, DataTerm::Chamfer, NormalOffsets::Scalar);
+    let reg = Registration::new(&t, &scan, &free1, &free2, &cfg, &device).unwrap();
+    let result = reg.run(|_, _| {}).unwrap();
+    let (s1, s2) = (result.stage1.unwrap(), result.stage2.unwrap());
+    let index = MeshIndex::build(&gt).unwrap();
+    let e0 = mean_error_mm(&index, &t, &vec![Vec3::ZERO; v]);
+    let e1 = mean_error_mm(&index, &t, &s1.offsets);
+    let e2 = mean_error_mm(&index, &t, &s2.offsets);
+    eprintln!("mean error to the true surface: {e0:.3} -> {e1:.3} -> {e2:.3} mm");
+    assert!(e1 < 0.6 * e0, "stage 1: {e0} -> {e1}");
+    assert!(e2 < e1, "stage 2 must improve on stage 1: {e1} -> {e2}");
+    for i in 0..v {
+        if !free1[i] {
+            assert_eq!(s1.offsets[i], Vec3::ZERO, "stage 1 moved frozen vertex {i}");
+        }
+        if !free2[i] {
+            assert_eq!(
+                s2.offsets[i], s1.offsets[i],
+                "stage 2 moved frozen vertex {i}"
+            );
+        }
+        if !free1[i] && !free2[i] {
+            assert_eq!(result.offsets[i], Vec3::ZERO);
+        }
+    }
+    // Scalar mode: stage 2 adds α·N with N the stage-1 normals.
+    let stage1_mesh = t
+        .with_positions(
+            t.positions()
+                .iter()
+                .zip(&s1.offsets)
+                .map(|(p, d)| *p + *d)
+                .collect(),
+        )
+        .unwrap();
+    let normals = per_vertex_normals(&stage1_mesh);
+    let worst = (0..v)
+        .map(|i| {
+            let delta = s2.offsets[i] - s1.offsets[i];
+            delta.cross(normals[i]).length() / delta.length().max(1e-12)
+        })
+        .fold(0.0f32, f32::max);
+    assert!(
+        worst < 1e-3,
+        "stage-2 offsets leave the normals: sin = {worst}"
+    );
+    for h in [&s1.history, &s2.history] {
+        assert!(h.last().unwrap().total < h.first().unwrap().total);
+    }
+}
+
+#[test]
+fn per_axis_mode_and_the_ablations_run_as_documented() {
+    let t = template();
+    let scan = Scan::from_mesh(truth(5)).unwrap();
+    let all = vec![true; t.num_vertices()];
+    let device = hc_geom::backend::cpu_autodiff();
+    let mut cfg = config(
+        Stages::Stage2Only,
+        DataTerm::Chamfer,
+        NormalOffsets::PerAxis,
+    );
+    cfg.stage2.iterations = 10;
+    let r = Registration::new(&t, &scan, &all, &all, &cfg, &device)
+        .unwrap()
+        .run(|_, _| {})
+        .unwrap();
+    assert!(r.stage1.is_none() && r.stage2.is_some());
+    // Per-axis offsets are N ⊙ a: not parallel to N in general.
+    let normals = per_vertex_normals(&t);
+    let off_normal = r
+        .offsets
+        .iter()
+        .zip(&normals)
+        .filter(|(d, n)| d.cross(**n).length() > 1e-3 * d.length())
+        .count();
+    assert!(off_normal > 0);
+
+    cfg.stages = Stages::Stage1Only;
+    cfg.stage1.iterations = 5;
+    let r = Registration::new(&t, &scan, &all, &all, &cfg, &device)
+        .unwrap()
+        .run(|_, _| {})
+        .unwrap();
+    assert!(r.stage1.is_some() && r.stage2.is_none());
+    cfg.stages = Stages::WeakStage1;
+    assert_eq!(
+        cfg.effective_stage1().edge_weight,
+        cfg.stage1.edge_weight * cfg.weak_regularisation
+    );
+}
+
+#[test]
+fn point_to_surface_term_lowers_the_error_and_needs_a_scan_mesh() {
+    let t = template();
+    let gt = truth(6);
+    let all = vec![true; t.num_vertices()];
+    let device = hc_geom::backend::cpu_autodiff();
+    let mut cfg = config(
+        Stages::Stage1Only,
+        DataTerm::PointToSurface,
+        NormalOffsets::Scalar,
+    );
+    cfg.stage1.iterations = 100;
+    let scan = Scan::from_mesh(truth(5)).unwrap();
+    let r = Registration::new(&t, &scan, &all, &all, &cfg, &device)
+        .unwrap()
+        .run(|_, _| {})
+        .unwrap();
+    let index = MeshIndex::build(&gt).unwrap();
+    let e0 = mean_error_mm(&index, &t, &vec![Vec3::ZERO; t.num_vertices()]);
+    let e1 = mean_error_mm(&index, &t, &r.offsets);
+    assert!(e1 < 0.6 * e0, "{e0} -> {e1}");
+
+    let cloud = Scan::from_points(scan.points.clone(), scan.normals.clone()).unwrap();
+    let err = Registration::new(&t, &cloud, &all, &all, &cfg, &device)
+        .err()
+        .expect("a point cloud cannot serve the point-to-surface term");
+    assert!(err.to_string().contains("point-to-surface"), "{err}");
+}
+
+#[test]
+fn mismatched_masks_and_bad_scans_are_refused() {
+    let t = template();
+    let scan = Scan::from_mesh(truth(3)).unwrap();
+    let device = hc_geom::backend::cpu_autodiff();
+    let cfg = RegistrationConfig::default();
+    let short = vec![true; 3];
+    let all = vec![true; t.num_vertices()];
+    assert!(Registration::new(&t, &scan, &short, &all, &cfg, &device).is_err());
+    assert!(Registration::new(&t, &scan, &all, &short, &cfg, &device).is_err());
+    assert!(Scan::from_points(vec![], vec![]).is_err());
+    assert!(Scan::from_points(vec![Vec3::new(f32::NAN, 0.0, 0.0)], vec![Vec3::Z]).is_err());
+    assert!(Scan::from_points(vec![Vec3::ZERO], vec![]).is_err());
+    let bad_scale = RegistrationConfig {
+        working_scale: 0.0,
+        ..RegistrationConfig::default()
+    };
+    assert!(Registration::new(&t, &scan, &all, &all, &bad_scale, &device).is_err());
+}
+
+#[test]
+fn the_config_round_trips_through_toml_with_paper_defaults() {
+    let cfg = RegistrationConfig::default();
+    assert_eq!(cfg.stage1.learning_rate, 3e-2);
+    assert_eq!(cfg.stage2.learning_rate, 3e-4);
+    assert_eq!(cfg.stage1.max_dist2, 3.0);
+    assert_eq!(cfg.stage2.max_dist2, 1.0);
+    assert_eq!(
+        (
+            cfg.stage2.chamfer_weight,
+            cfg.stage2.edge_weight,
+            cfg.stage2.laplacian_weight
+        ),
+        (20_000.0, 20_000.0, 10_000.0)
+    );
+    let text = toml::to_string(&cfg).unwrap();
+    let back: RegistrationConfig = toml::from_str(&text).unwrap();
+    assert_eq!(back, cfg);
+    assert!(toml::from_str::<RegistrationConfig>("no_such_field = 1").is_err());
+}

@@ -1,0 +1,194 @@
+//! `headcraft register`: two-stage registration of an NPHM-layout dataset.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, bail};
+use clap::{Args, ValueEnum};
+use hc_optim::register::{DataTerm, NormalOffsets, RegistrationConfig, Stages};
+
+use super::Report;
+use crate::pipeline::dataset::Shard;
+use crate::pipeline::register::{DatasetSummary, RegisterOptions, StageMasks, register_dataset};
+
+#[derive(Debug, Args)]
+pub struct RegisterArgs {
+    /// Dataset root: `<subject>/<expression>/{scan.ply, flame.ply}`.
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Output root: `<subject>/<expression>/` per scan, and `summary.json`.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Register only shard k of n (0-based), e.g. a Slurm array task.
+    #[arg(long, default_value = "0/1")]
+    pub shard: Shard,
+    /// Skip scans already registered in OUT (without it, finished scans are an error).
+    #[arg(long)]
+    pub resume: bool,
+    /// A TOML file of registration options (as written beside every output);
+    /// the flags below override it.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// File units per FLAME metre (4 for NPHM; 1 for `headcraft synth`).
+    #[arg(long)]
+    pub input_scale: Option<f32>,
+    /// Which stages run (the paper's Fig. 5 ablations).
+    #[arg(long, value_enum)]
+    pub stages: Option<StagesArg>,
+    /// The data term.
+    #[arg(long, value_enum)]
+    pub data_term: Option<DataTermArg>,
+    /// Stage 2's parametrisation: one scalar per vertex (paper) or per axis (official code).
+    #[arg(long, value_enum)]
+    pub normal_offsets: Option<NormalOffsetsArg>,
+    /// Stage-1 iterations (paper: 1000).
+    #[arg(long)]
+    pub stage1_iterations: Option<usize>,
+    /// Stage-2 iterations (paper: 1000).
+    #[arg(long)]
+    pub stage2_iterations: Option<usize>,
+    /// Named vertex regions of the coarse head (JSON, e.g. flame_regions.json); without
+    /// it every vertex moves in both stages.
+    #[arg(long)]
+    pub regions: Option<PathBuf>,
+    /// Regions stage 1 moves (comma-separated).
+    #[arg(long, value_delimiter = ',', default_value = "scalp,backside,neck")]
+    pub stage1_regions: Vec<String>,
+    /// Regions stage 2 keeps fixed (comma-separated).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "left_ear,right_ear,left_eyeball,right_eyeball,inner_mouth"
+    )]
+    pub stage2_frozen: Vec<String>,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum StagesArg {
+    Both,
+    Stage1Only,
+    Stage2Only,
+    WeakStage1,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum DataTermArg {
+    Chamfer,
+    PointToSurface,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum NormalOffsetsArg {
+    Scalar,
+    PerAxis,
+}
+
+impl RegisterArgs {
+    /// The options: defaults, then `--config`, then the flags.
+    fn options(&self) -> anyhow::Result<RegisterOptions> {
+        let mut o = match &self.config {
+            Some(path) => {
+                let text = std::fs::read_to_string(path)
+                    .with_context(|| format!("reading {}", path.display()))?;
+                toml::from_str::<RegisterOptions>(&text)
+                    .with_context(|| format!("{}: not a registration config", path.display()))?
+            }
+            None => RegisterOptions::default(),
+        };
+        let r: &mut RegistrationConfig = &mut o.registration;
+        if let Some(s) = self.stages {
+            r.stages = match s {
+                StagesArg::Both => Stages::Both,
+                StagesArg::Stage1Only => Stages::Stage1Only,
+                StagesArg::Stage2Only => Stages::Stage2Only,
+                StagesArg::WeakStage1 => Stages::WeakStage1,
+            };
+        }
+        if let Some(t) = self.data_term {
+            r.data_term = match t {
+                DataTermArg::Chamfer => DataTerm::Chamfer,
+                DataTermArg::PointToSurface => DataTerm::PointToSurface,
+            };
+        }
+        if let Some(n) = self.normal_offsets {
+            r.normal_offsets = match n {
+                NormalOffsetsArg::Scalar => NormalOffsets::Scalar,
+                NormalOffsetsArg::PerAxis => NormalOffsets::PerAxis,
+            };
+        }
+        if let Some(n) = self.stage1_iterations {
+            r.stage1.iterations = n;
+        }
+        if let Some(n) = self.stage2_iterations {
+            r.stage2.iterations = n;
+        }
+        if let Some(s) = self.input_scale {
+            o.input_scale = s;
+        }
+        if let Some(file) = &self.regions {
+            if !file.is_file() {
+                bail!("{}: the regions file does not exist", file.display());
+            }
+            o.masks = StageMasks::Regions {
+                file: file.clone(),
+                stage1: self.stage1_regions.clone(),
+                stage2_frozen: self.stage2_frozen.clone(),
+            };
+        }
+        Ok(o)
+    }
+}
+
+impl Report for DatasetSummary {
+    fn text(&self) -> String {
+        let mut t = format!(
+            "{:<28} {:>8} {:>9} {:>11} {:>11} {:>11}\n",
+            "scan", "status", "seconds", "initial mm", "stage1 mm", "stage2 mm"
+        );
+        let mm = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3}"));
+        for s in &self.scans {
+            let e = s.error_mm;
+            t += &format!(
+                "{:<28} {:>8} {:>9.1} {:>11} {:>11} {:>11}\n",
+                format!("{}/{}", s.subject, s.expression),
+                s.status,
+                s.seconds,
+                mm(e.map(|e| e.initial)),
+                mm(e.and_then(|e| e.stage1)),
+                mm(e.and_then(|e| e.stage2)),
+            );
+        }
+        t += &format!(
+            "{} ok, {} skipped, {} failed; outputs in {}",
+            self.count("ok"),
+            self.count("skipped"),
+            self.count("failed"),
+            self.out.display()
+        );
+        t
+    }
+}
+
+pub fn run(args: &RegisterArgs) -> anyhow::Result<()> {
+    let options = args.options()?;
+    let device = hc_geom::backend::cpu_autodiff();
+    let summary = register_dataset(
+        &args.data,
+        &args.out,
+        args.shard,
+        args.resume,
+        &options,
+        &device,
+    )?;
+    summary.print(args.json)?;
+    let failed = summary.count("failed");
+    if failed > 0 {
+        bail!(
+            "{failed} of {} scans failed (messages in the summary)",
+            summary.scans.len()
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,460 @@
+//! `headcraft register`: the two-stage registration over an NPHM-layout dataset.
+//!
+//! Per scan: read `scan.ply` and the fitted coarse head `flame.ply` (file units →
+//! FLAME metres by `input_scale`), subdivide the head (Butterfly, in working units as the
+//! official code does), build the stage masks, register, and write
+//! `OUT/<subject>/<expression>/` — staged in a hidden folder and renamed into place, so a
+//! folder that exists is complete. A scan that fails is recorded and the run goes on.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use glam::Vec3;
+use hc_geom::TriMesh;
+use hc_geom::io::{PlyEncoding, read_mesh, read_point_cloud, write_npy, write_ply};
+use hc_geom::mesh::{VertexRegions, face_normals};
+use hc_geom::spatial::MeshIndex;
+use hc_geom::subdiv::{SubdivisionParams, subdivide};
+use hc_optim::register::{LossRecord, Registration, RegistrationConfig, Scan, Stage};
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+use serde::{Deserialize, Serialize};
+
+use super::dataset::{ScanEntry, Shard, discover_scans};
+use crate::report::{Series, line_plot_png};
+
+/// Which vertices each stage may move.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(tag = "source", rename_all = "kebab-case")]
+pub enum StageMasks {
+    /// Every vertex moves in both stages.
+    Everywhere,
+    /// Named vertex regions of the coarse template (e.g. `flame_regions.json`), carried to
+    /// the dense mesh through the subdivision: stage 1 moves `stage1`; stage 2 moves
+    /// everything but `stage2_frozen`.
+    Regions {
+        file: PathBuf,
+        stage1: Vec<String>,
+        stage2_frozen: Vec<String>,
+    },
+}
+
+/// Everything a dataset registration needs besides the data.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct RegisterOptions {
+    pub registration: RegistrationConfig,
+    /// Subdivision of the coarse head, thresholds in working units. Default: HeadCraft's
+    /// adaptive Butterfly (3 passes, edges > 0.2).
+    pub subdivision: SubdivisionParams,
+    /// File units per FLAME metre: 1 for `headcraft synth` output, 4 for NPHM.
+    pub input_scale: f32,
+    pub masks: StageMasks,
+}
+
+impl Default for RegisterOptions {
+    fn default() -> Self {
+        RegisterOptions {
+            registration: RegistrationConfig::default(),
+            subdivision: SubdivisionParams::HEADCRAFT,
+            input_scale: 1.0,
+            masks: StageMasks::Everywhere,
+        }
+    }
+}
+
+/// Mean distance (mm, FLAME scale) from the registration's vertices to the ground-truth
+/// displaced surface (`gt_dense.ply`, as `headcraft synth` writes it).
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
+pub struct ErrorMm {
+    pub initial: f64,
+    pub stage1: Option<f64>,
+    pub stage2: Option<f64>,
+}
+
+/// One scan's line in `summary.json` (also `result.json` in its output folder).
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct ScanReport {
+    pub subject: String,
+    pub expression: String,
+    /// `ok`, `failed` or `skipped` (finished by an earlier run).
+    pub status: String,
+    pub seconds: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub message: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dense_vertices: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stage1_final: Option<LossRecord>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stage2_final: Option<LossRecord>,
+    /// Faces whose normal points against the template's (spikes fold faces over).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub flipped_face_fraction: Option<f64>,
+    /// Largest offset at a vertex that both stages freeze (must be exactly 0).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_frozen_offset: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error_mm: Option<ErrorMm>,
+}
+
+/// The files every finished scan folder holds.
+pub const SCAN_OUTPUTS: &[&str] = &[
+    "registered.ply",
+    "template_dense.ply",
+    "displacements.npy",
+    "loss.csv",
+    "loss.png",
+    "registration.toml",
+    "result.json",
+];
+
+/// Register one scan folder; returns the report and writes the outputs into `dest`
+/// (staged, then renamed).
+pub fn register_scan(
+    entry: &ScanEntry,
+    dest: &Path,
+    options: &RegisterOptions,
+    device: &burn::tensor::Device,
+    mut progress: impl FnMut(Stage, &LossRecord),
+) -> anyhow::Result<ScanReport> {
+    let start = Instant::now();
+    let to_metres = 1.0 / options.input_scale;
+    let coarse = read_mesh(entry.dir.join("flame.ply"))?.map_positions(|p| p * to_metres)?;
+    let scan = read_scan(&entry.dir.join("scan.ply"), to_metres)?;
+    let s = options.registration.working_scale;
+    let dense = subdivide(&coarse.map_positions(|p| p * s)?, &options.subdivision)
+        .with_context(|| format!("subdividing {}", entry.dir.join("flame.ply").display()))?;
+    let template = dense.mesh.map_positions(|p| p / s)?;
+    let (free1, free2) = stage_masks(&options.masks, &dense.operator, template.num_vertices())?;
+    let registration = Registration::new(
+        &template,
+        &scan,
+        &free1,
+        &free2,
+        &options.registration,
+        device,
+    )?;
+    let result = registration.run(&mut progress)?;
+
+    let gt = entry.dir.join("gt_dense.ply");
+    let error_mm = if gt.is_file() {
+        let index = MeshIndex::build(&read_mesh(&gt)?.map_positions(|p| p * to_metres)?)?;
+        let err = |offsets: &[Vec3]| -> f64 {
+            let pts: Vec<Vec3> = template
+                .positions()
+                .iter()
+                .zip(offsets)
+                .map(|(p, d)| *p + *d)
+                .collect();
+            mean_distance_mm(&index, &pts)
+        };
+        Some(ErrorMm {
+            initial: mean_distance_mm(&index, template.positions()),
+            stage1: result.stage1.as_ref().map(|r| err(&r.offsets)),
+            stage2: result.stage2.as_ref().map(|r| err(&r.offsets)),
+        })
+    } else {
+        None
+    };
+    let frozen_max = free1
+        .iter()
+        .zip(&free2)
+        .zip(&result.offsets)
+        .filter(|((a, b), _)| !**a && !**b)
+        .map(|(_, d)| d.length() as f64)
+        .fold(0.0, f64::max);
+    let report = ScanReport {
+        subject: entry.subject.clone(),
+        expression: entry.expression.clone(),
+        status: "ok".into(),
+        seconds: start.elapsed().as_secs_f64(),
+        message: None,
+        dense_vertices: Some(template.num_vertices()),
+        stage1_final: result
+            .stage1
+            .as_ref()
+            .and_then(|r| r.history.last().copied()),
+        stage2_final: result
+            .stage2
+            .as_ref()
+            .and_then(|r| r.history.last().copied()),
+        flipped_face_fraction: Some(flipped_fraction(&template, &result.registered)),
+        max_frozen_offset: Some(frozen_max),
+        error_mm,
+    };
+
+    let staging = staging_dir(dest)?;
+    let write = || -> anyhow::Result<()> {
+        let back = |m: &TriMesh| m.map_positions(|p| p * options.input_scale);
+        let enc = PlyEncoding::BinaryLittleEndian;
+        write_ply(
+            staging.join("registered.ply"),
+            &back(&result.registered)?,
+            enc,
+        )?;
+        write_ply(staging.join("template_dense.ply"), &back(&template)?, enc)?;
+        let flat: Vec<f32> = result
+            .offsets
+            .iter()
+            .flat_map(|d| (*d * options.input_scale).to_array())
+            .collect();
+        let arr = ndarray::ArrayD::from_shape_vec(vec![result.offsets.len(), 3], flat)?;
+        write_npy(staging.join("displacements.npy"), &arr)?;
+        write_loss_log(&staging, &result)?;
+        let toml = toml::to_string(options).context("serialising the options")?;
+        hc_geom::io::write_atomic(staging.join("registration.toml"), toml.as_bytes())?;
+        let json = serde_json::to_string_pretty(&report)?;
+        hc_geom::io::write_atomic(staging.join("result.json"), json.as_bytes())?;
+        Ok(())
+    };
+    if let Err(e) = write() {
+        let _ = std::fs::remove_dir_all(&staging);
+        return Err(e);
+    }
+    if dest.exists() {
+        std::fs::remove_dir_all(dest).with_context(|| format!("replacing {}", dest.display()))?;
+    }
+    std::fs::rename(&staging, dest)
+        .with_context(|| format!("moving {} into place", dest.display()))?;
+    Ok(report)
+}
+
+/// A scan file as a mesh (its faces kept for point-to-surface) or, when it has no faces,
+/// as a point cloud (normals required).
+fn read_scan(path: &Path, to_metres: f32) -> anyhow::Result<Scan> {
+    match read_mesh(path) {
+        Ok(mesh) if mesh.num_faces() > 0 => {
+            Ok(Scan::from_mesh(mesh.map_positions(|p| p * to_metres)?)
+                .with_context(|| format!("{}", path.display()))?)
+        }
+        _ => {
+            let cloud = read_point_cloud(path)?;
+            let normals = cloud.normals.with_context(|| {
+                format!(
+                    "{}: a scan without faces needs per-point normals",
+                    path.display()
+                )
+            })?;
+            let points = cloud.points.iter().map(|p| *p * to_metres).collect();
+            Ok(
+                Scan::from_points(points, normals)
+                    .with_context(|| format!("{}", path.display()))?,
+            )
+        }
+    }
+}
+
+fn stage_masks(
+    masks: &StageMasks,
+    operator: &hc_geom::subdiv::SubdivisionOperator,
+    v: usize,
+) -> anyhow::Result<(Vec<bool>, Vec<bool>)> {
+    match masks {
+        StageMasks::Everywhere => Ok((vec![true; v], vec![true; v])),
+        StageMasks::Regions {
+            file,
+            stage1,
+            stage2_frozen,
+        } => {
+            let coarse = VertexRegions::load_json(file, operator.num_coarse())?;
+            let dense = operator.carry_regions(&coarse)?;
+            let stage1: Vec<&str> = stage1.iter().map(String::as_str).collect();
+            let stage2_frozen: Vec<&str> = stage2_frozen.iter().map(String::as_str).collect();
+            let free1 = dense
+                .mask(&stage1, v)
+                .with_context(|| format!("{}", file.display()))?;
+            let frozen = dense
+                .mask(&stage2_frozen, v)
+                .with_context(|| format!("{}", file.display()))?;
+            Ok((free1, frozen.iter().map(|f| !f).collect()))
+        }
+    }
+}
+
+fn mean_distance_mm(index: &MeshIndex, points: &[Vec3]) -> f64 {
+    let hits = index.closest_points(points);
+    hits.iter().map(|h| (h.dist2 as f64).sqrt()).sum::<f64>() / hits.len().max(1) as f64 * 1000.0
+}
+
+/// Fraction of faces whose normal in `registered` points against the one in `template`.
+fn flipped_fraction(template: &TriMesh, registered: &TriMesh) -> f64 {
+    let (a, b) = (face_normals(template), face_normals(registered));
+    let flipped = a.iter().zip(&b).filter(|(x, y)| x.dot(**y) < 0.0).count();
+    flipped as f64 / a.len().max(1) as f64
+}
+
+fn write_loss_log(
+    dir: &Path,
+    result: &hc_optim::register::RegistrationResult,
+) -> anyhow::Result<()> {
+    let mut csv = String::from("stage,iteration,total,chamfer,edge,laplacian\n");
+    let stages = [(1, &result.stage1), (2, &result.stage2)];
+    for (stage, r) in stages {
+        for r in r.iter().flat_map(|s| &s.history) {
+            csv += &format!(
+                "{stage},{},{},{},{},{}\n",
+                r.iteration, r.total, r.chamfer, r.edge, r.laplacian
+            );
+        }
+    }
+    hc_geom::io::write_atomic(dir.join("loss.csv"), csv.as_bytes())?;
+    let curve = |r: &Option<hc_optim::register::StageResult>| -> Vec<f64> {
+        r.iter()
+            .flat_map(|s| s.history.iter().map(|h| h.total))
+            .collect()
+    };
+    let (one, two) = (curve(&result.stage1), curve(&result.stage2));
+    line_plot_png(
+        dir.join("loss.png"),
+        &[
+            Series {
+                values: &one,
+                rgb: [200, 40, 40],
+            },
+            Series {
+                values: &two,
+                rgb: [40, 120, 200],
+            },
+        ],
+        640,
+        360,
+        true,
+    )?;
+    Ok(())
+}
+
+/// A fresh hidden folder beside `dest` to stage its outputs in.
+fn staging_dir(dest: &Path) -> anyhow::Result<PathBuf> {
+    let parent = dest.parent().context("output folder has no parent")?;
+    std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+    let name = dest
+        .file_name()
+        .context("output folder has no name")?
+        .to_string_lossy();
+    let staging = parent.join(format!(".{name}.partial-{}", std::process::id()));
+    if staging.exists() {
+        std::fs::remove_dir_all(&staging)?;
+    }
+    std::fs::create_dir(&staging).with_context(|| format!("creating {}", staging.display()))?;
+    Ok(staging)
+}
+
+/// The whole run's summary (`summary.json`, or `summary-k-of-n.json` for a shard).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct DatasetSummary {
+    pub data: PathBuf,
+    pub out: PathBuf,
+    pub shard: String,
+    pub scans: Vec<ScanReport>,
+}
+
+impl DatasetSummary {
+    pub fn count(&self, status: &str) -> usize {
+        self.scans.iter().filter(|s| s.status == status).count()
+    }
+}
+
+/// Register this shard's scans of `data` into `out`. Finished scans (their folder has a
+/// `result.json`) are skipped with `resume` and refused without it; a failing scan is
+/// reported and the others go on. Writes the summary and returns it.
+pub fn register_dataset(
+    data: &Path,
+    out: &Path,
+    shard: Shard,
+    resume: bool,
+    options: &RegisterOptions,
+    device: &burn::tensor::Device,
+) -> anyhow::Result<DatasetSummary> {
+    if !(options.input_scale.is_finite() && options.input_scale > 0.0) {
+        bail!(
+            "the input scale must be positive, got {}",
+            options.input_scale
+        );
+    }
+    let entries = shard.select(&discover_scans(data)?);
+    let dest = |e: &ScanEntry| out.join(&e.subject).join(&e.expression);
+    let finished: Vec<bool> = entries
+        .iter()
+        .map(|e| dest(e).join("result.json").is_file())
+        .collect();
+    if !resume && finished.iter().any(|f| *f) {
+        bail!(
+            "{}: {} scan(s) of this shard are already registered there; pass --resume to \
+             skip them, or choose another output folder",
+            out.display(),
+            finished.iter().filter(|f| **f).count()
+        );
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let bars = MultiProgress::new();
+    let style = |t: &str| ProgressStyle::with_template(t).map_err(|e| anyhow::anyhow!("{e}"));
+    let scans_bar = bars.add(ProgressBar::new(entries.len() as u64));
+    scans_bar.set_style(style("scans {bar:30} {pos}/{len} {msg} [{elapsed}<{eta}]")?);
+    let (one, two) = options.registration.runs();
+    let iterations = one as usize * options.registration.stage1.iterations
+        + two as usize * options.registration.stage2.iterations;
+    let iter_bar = bars.add(ProgressBar::new(iterations as u64));
+    iter_bar.set_style(style("{prefix} {bar:30} {pos}/{len} loss {msg}")?);
+    let mut reports = Vec::with_capacity(entries.len());
+    for (entry, done) in entries.iter().zip(finished) {
+        scans_bar.set_message(entry.id());
+        let report = if done {
+            skipped(entry, &dest(entry))
+        } else {
+            iter_bar.reset();
+            let t = Instant::now();
+            register_scan(entry, &dest(entry), options, device, |stage, r| {
+                iter_bar.set_prefix(match stage {
+                    Stage::One => "stage 1",
+                    Stage::Two => "stage 2",
+                });
+                iter_bar.set_message(format!("{:.4}", r.total));
+                iter_bar.inc(1);
+            })
+            .unwrap_or_else(|e| {
+                let message = format!("{:#}", e);
+                bars.suspend(|| eprintln!("{}: failed: {message}", entry.id()));
+                ScanReport {
+                    subject: entry.subject.clone(),
+                    expression: entry.expression.clone(),
+                    status: "failed".into(),
+                    seconds: t.elapsed().as_secs_f64(),
+                    message: Some(message),
+                    ..ScanReport::default()
+                }
+            })
+        };
+        reports.push(report);
+        scans_bar.inc(1);
+    }
+    iter_bar.finish_and_clear();
+    scans_bar.finish_and_clear();
+    let summary = DatasetSummary {
+        data: data.to_path_buf(),
+        out: out.to_path_buf(),
+        shard: format!("{}/{}", shard.index, shard.count),
+        scans: reports,
+    };
+    let name = if shard.count == 1 {
+        "summary.json".to_string()
+    } else {
+        format!("summary-{}-of-{}.json", shard.index, shard.count)
+    };
+    let json = serde_json::to_string_pretty(&summary)?;
+    hc_geom::io::write_atomic(out.join(name), json.as_bytes())?;
+    Ok(summary)
+}
+
+/// A finished scan's earlier report, marked skipped.
+fn skipped(entry: &ScanEntry, dest: &Path) -> ScanReport {
+    let earlier = std::fs::read_to_string(dest.join("result.json"))
+        .ok()
+        .and_then(|s| serde_json::from_str::<ScanReport>(&s).ok());
+    let mut r = earlier.unwrap_or(ScanReport {
+        subject: entry.subject.clone(),
+        expression: entry.expression.clone(),
+        ..ScanReport::default()
+    });
+    r.status = "skipped".into();
+    r
+}

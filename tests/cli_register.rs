@@ -1,0 +1,228 @@
+//! `headcraft register` end to end on a constructed NPHM-layout dataset: good scans are
+//! registered (closer to the ground truth after each stage, frozen regions untouched, no
+//! folded faces), a corrupt scan fails alone, finished scans are skipped on `--resume`,
+//! and shards split the dataset.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+use hc_geom::TriMesh;
+use hc_geom::io::{PlyEncoding, write_ply};
+use hc_geom::mesh::VertexRegions;
+use hc_geom::mesh::primitives::icosphere;
+
+fn headcraft(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_headcraft"))
+        .args(args)
+        .output()
+        .expect("the headcraft binary runs")
+}
+
+/// A 0.1 m sphere with a 15 mm cap bulge, on a rotated icosphere (another tessellation
+/// than the template's).
+fn bumpy(levels: u32) -> TriMesh {
+    let q = glam::Quat::from_euler(glam::EulerRot::XYZ, 0.3, 0.5, 0.7);
+    icosphere(levels)
+        .map_positions(|p| {
+            let n = (q * p).normalize();
+            n * (0.1 + 0.015 * n.z.max(0.0).powi(2))
+        })
+        .unwrap()
+}
+
+/// `root/<subject>/<expression>/` with scan, coarse head, ground truth; returns the
+/// regions file of the coarse head.
+fn dataset(root: &Path) -> std::path::PathBuf {
+    let coarse = icosphere(2).map_positions(|p| p.normalize() * 0.1).unwrap();
+    for (subject, expression) in [("s0", "e0"), ("s0", "e1"), ("s2", "e0")] {
+        let dir = root.join(subject).join(expression);
+        std::fs::create_dir_all(&dir).unwrap();
+        let enc = PlyEncoding::BinaryLittleEndian;
+        write_ply(dir.join("flame.ply"), &coarse, enc).unwrap();
+        write_ply(dir.join("scan.ply"), &bumpy(5), enc).unwrap();
+        write_ply(dir.join("gt_dense.ply"), &bumpy(6), enc).unwrap();
+    }
+    // s1/e0: a truncated scan.
+    let bad = root.join("s1").join("e0");
+    std::fs::create_dir_all(&bad).unwrap();
+    write_ply(
+        bad.join("flame.ply"),
+        &coarse,
+        PlyEncoding::BinaryLittleEndian,
+    )
+    .unwrap();
+    let bytes = std::fs::read(root.join("s0/e0/scan.ply")).unwrap();
+    std::fs::write(bad.join("scan.ply"), &bytes[..bytes.len() / 3]).unwrap();
+
+    let mut regions = VertexRegions::default();
+    let upper = |z: f32| -> Vec<u32> {
+        (0..coarse.num_vertices() as u32)
+            .filter(|&i| coarse.positions()[i as usize].z > z)
+            .collect()
+    };
+    regions.insert("scalp", upper(0.0));
+    let bottom: Vec<u32> = (0..coarse.num_vertices() as u32)
+        .filter(|&i| coarse.positions()[i as usize].z < -0.08)
+        .collect();
+    regions.insert("left_ear", bottom);
+    let path = root.join("regions.json");
+    regions.save_json(&path).unwrap();
+    path
+}
+
+fn summary(out: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn registers_a_dataset_a_bad_scan_fails_alone_and_resume_skips_finished_scans() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let out = dir.path().join("out");
+    let regions = dataset(&data);
+    let base = [
+        "register",
+        "--data",
+        data.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--regions",
+        regions.to_str().unwrap(),
+        "--stage1-regions",
+        "scalp",
+        "--stage2-frozen",
+        "left_ear",
+        "--stage1-iterations",
+        "80",
+        "--stage2-iterations",
+        "40",
+    ];
+    let run = headcraft(&base);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success(), "one scan is corrupt");
+    assert_ne!(run.status.code(), Some(101), "panicked: {stderr}");
+    assert!(
+        stderr.contains("s1/e0") && stderr.contains("scan.ply"),
+        "{stderr}"
+    );
+
+    let s = summary(&out);
+    let scans = s["scans"].as_array().unwrap();
+    assert_eq!(scans.len(), 4);
+    for scan in scans {
+        let id = format!("{}/{}", scan["subject"], scan["expression"]).replace('"', "");
+        if id == "s1/e0" {
+            assert_eq!(scan["status"], "failed");
+            assert!(scan["message"].as_str().unwrap().contains("scan.ply"));
+            assert!(!out.join("s1/e0").exists(), "no partial output");
+            continue;
+        }
+        assert_eq!(scan["status"], "ok", "{scan}");
+        let e = &scan["error_mm"];
+        let (e0, e1, e2) = (
+            e["initial"].as_f64().unwrap(),
+            e["stage1"].as_f64().unwrap(),
+            e["stage2"].as_f64().unwrap(),
+        );
+        assert!(e1 < 0.8 * e0 && e2 < e1, "{id}: {e0} -> {e1} -> {e2}");
+        assert_eq!(scan["max_frozen_offset"].as_f64().unwrap(), 0.0);
+        assert!(scan["flipped_face_fraction"].as_f64().unwrap() < 1e-3);
+        for file in headcraft::pipeline::register::SCAN_OUTPUTS {
+            assert!(out.join(&id).join(file).is_file(), "{id}: missing {file}");
+        }
+    }
+    let leftovers: Vec<_> = walk(&out)
+        .into_iter()
+        .filter(|p| p.to_string_lossy().contains(".partial"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+
+    // Without --resume a finished output folder is refused; with it, finished scans are
+    // skipped and the bad one is tried again.
+    let again = headcraft(&base);
+    assert!(!again.status.success());
+    assert!(String::from_utf8_lossy(&again.stderr).contains("--resume"));
+    let mut resume = base.to_vec();
+    resume.push("--resume");
+    let resumed = headcraft(&resume);
+    assert!(!resumed.status.success(), "the corrupt scan still fails");
+    let s = summary(&out);
+    let statuses: Vec<&str> = s["scans"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x["status"].as_str().unwrap())
+        .collect();
+    assert_eq!(statuses, ["skipped", "skipped", "failed", "skipped"]);
+}
+
+#[test]
+fn shards_split_the_dataset_and_bad_arguments_fail_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let out = dir.path().join("out");
+    dataset(&data);
+    let run = headcraft(&[
+        "register",
+        "--data",
+        data.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--shard",
+        "1/2",
+        "--stage1-iterations",
+        "2",
+        "--stages",
+        "stage1-only",
+        "--json",
+    ]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let s: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    let ids: Vec<String> = s["scans"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| format!("{}/{}", x["subject"], x["expression"]).replace('"', ""))
+        .collect();
+    assert_eq!(ids, ["s0/e1", "s2/e0"]);
+    assert!(out.join("summary-1-of-2.json").is_file());
+    assert!(out.join("s0/e1/registered.ply").is_file());
+    assert!(!out.join("s0/e0").exists());
+
+    let out2 = dir.path().join("out2");
+    for args in [
+        vec!["--shard", "2/2"],
+        vec!["--shard", "x"],
+        vec!["--input-scale", "0"],
+        vec!["--regions", "/no/such/regions.json"],
+    ] {
+        let mut a = vec![
+            "register",
+            "--data",
+            data.to_str().unwrap(),
+            "--out",
+            out2.to_str().unwrap(),
+        ];
+        a.extend(args.iter());
+        let r = headcraft(&a);
+        assert!(!r.status.success(), "{args:?}");
+        assert_ne!(r.status.code(), Some(101), "{args:?} panicked");
+    }
+    let missing = headcraft(&["register", "--data", "/no/such/data", "--out", "/tmp/x"]);
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("/no/such/data"));
+}
+
+fn walk(dir: &Path) -> Vec<std::path::PathBuf> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap().flatten() {
+        out.push(e.path());
+        if e.path().is_dir() {
+            out.extend(walk(&e.path()));
+        }
+    }
+    out
+}
