@@ -1,0 +1,75 @@
+//! One stage-1 Adam iteration of the registration (`register_stage1_step`): the level-2
+//! FLAME template (≈80K vertices; a subdivided icosphere of similar size without
+//! `../shared`) against a 100K-point scan, with everything an iteration does — both k-d
+//! searches, normals, pruned Chamfer + edge + Laplacian, backward, the Adam update.
+//! `register_stage2_step` is the same for stage 2 (offsets along fixed normals).
+//!
+//! `cargo bench --bench registration`. Compare with `../shared/peer/registration_bench.py
+//! --variant ckdtree --subdiv 90` (81,002 vertices) run in the same session.
+
+use std::hint::black_box;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use glam::Vec3;
+use hc_geom::TriMesh;
+use hc_geom::sampling::sample_surface;
+use hc_optim::register::{Registration, RegistrationConfig, Scan};
+
+fn template() -> (TriMesh, &'static str) {
+    let flame = hc_geom::testdata::flame_dir(env!("CARGO_MANIFEST_DIR"))
+        .and_then(|dir| hc_geom::io::read_mesh(dir.join("flame_uv_mod.obj")).ok())
+        .and_then(|m| hc_geom::subdiv::butterfly_uniform(&m, 2).ok());
+    match flame {
+        Some(s) => (s.mesh, "FLAME level 2"),
+        None => {
+            let sphere = hc_geom::mesh::primitives::icosphere(6)
+                .map_positions(|p| p.normalize() * 0.1)
+                .unwrap();
+            (sphere, "icosphere level 6 (no FLAME data)")
+        }
+    }
+}
+
+/// 100K points on the template pushed out by up to ~10 mm on its upper half ("hair").
+fn scan(template: &TriMesh) -> Scan {
+    let samples = sample_surface(template, 100_000, 7).unwrap();
+    let top = template
+        .positions()
+        .iter()
+        .fold(f32::MIN, |m, p| m.max(p.y));
+    let points: Vec<Vec3> = samples
+        .points
+        .iter()
+        .zip(&samples.normals)
+        .map(|(p, n)| *p + *n * (0.01 * (1.0 - (top - p.y) / 0.1).clamp(0.0, 1.0)))
+        .collect();
+    Scan::from_points(points, samples.normals).unwrap()
+}
+
+fn bench_registration(c: &mut Criterion) {
+    let (template, source) = template();
+    let scan = scan(&template);
+    eprintln!(
+        "register_stage*_step: {source}, {} vertices, 100K scan points",
+        template.num_vertices()
+    );
+    let free = vec![true; template.num_vertices()];
+    let device = hc_geom::backend::cpu_autodiff();
+    let config = RegistrationConfig::default();
+    let registration = Registration::new(&template, &scan, &free, &free, &config, &device).unwrap();
+    let mut group = c.benchmark_group("registration");
+    group.sample_size(10);
+    let mut stage1 = registration.stage1().unwrap();
+    group.bench_function("register_stage1_step", |b| {
+        b.iter(|| black_box(stage1.step().unwrap()))
+    });
+    let start = stage1.offsets().unwrap();
+    let mut stage2 = registration.stage2(&start).unwrap();
+    group.bench_function("register_stage2_step", |b| {
+        b.iter(|| black_box(stage2.step().unwrap()))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench_registration);
+criterion_main!(benches);
