@@ -3,6 +3,7 @@
 
 mod mesh;
 mod output;
+mod uv;
 
 use clap::{Parser, Subcommand};
 
@@ -23,6 +24,9 @@ pub enum Command {
     /// Inspect and process triangle meshes.
     #[command(subcommand)]
     Mesh(mesh::MeshCommand),
+    /// UV maps: bake offset maps, sample them at a template's vertices, preview them.
+    #[command(subcommand)]
+    Uv(uv::UvCommand),
 }
 
 /// Run a parsed command line.
@@ -30,5 +34,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Demo(args) => crate::demo::run(&args),
         Command::Mesh(cmd) => mesh::run(cmd),
+        Command::Uv(cmd) => uv::run(cmd),
     }
 }

@@ -20,6 +20,7 @@ pub mod spatial;
 pub mod subdiv;
 pub mod tensor;
 pub mod testdata;
+pub mod uv;
 
 pub use error::{GeomError, Result};
 pub use mesh::TriMesh;

@@ -2,7 +2,7 @@
 
 use std::collections::HashMap;
 
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 
 use super::TriMesh;
 
@@ -91,6 +91,35 @@ pub fn icosphere(levels: u32) -> TriMesh {
         faces = next;
     }
     TriMesh::new(positions, faces, None).expect("the icosphere is a valid mesh")
+}
+
+/// A two-island face-corner layout for a mesh around the origin, shaped like HeadCraft's
+/// custom layout: faces whose centroid has `x ≥ 0` go to the left half (island centred at
+/// `(¼, ½)`), the others to the right half (`(¾, ½)`), each by an azimuthal equidistant
+/// projection about `±x` (radius `0.22·θ/(π/2)` for the angle `θ` from the axis, mirrored on
+/// the back so both islands keep the winding). Vertices with faces on both sides lie on the
+/// seam and get one UV per island. `[F][3]`.
+pub fn hemisphere_uvs(mesh: &TriMesh) -> Vec<[Vec2; 3]> {
+    let project = |p: Vec3, front: bool| -> Vec2 {
+        let d = p.normalize_or_zero();
+        let (axis, centre, flip) = if front {
+            (d.x, Vec2::new(0.25, 0.5), 1.0)
+        } else {
+            (-d.x, Vec2::new(0.75, 0.5), -1.0)
+        };
+        let theta = axis.clamp(-1.0, 1.0).acos();
+        let r = 0.22 * theta / std::f32::consts::FRAC_PI_2;
+        let phi = d.z.atan2(d.y);
+        centre + r * Vec2::new(flip * phi.cos(), phi.sin())
+    };
+    mesh.faces()
+        .iter()
+        .map(|f| {
+            let t = f.map(|v| mesh.positions()[v as usize]);
+            let front = (t[0] + t[1] + t[2]).x >= 0.0;
+            t.map(|p| project(p, front))
+        })
+        .collect()
 }
 
 impl TriMesh {

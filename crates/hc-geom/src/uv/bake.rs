@@ -1,0 +1,227 @@
+//! Baking per-vertex values into UV maps, offset maps, and reading them back per vertex.
+//!
+//! `map[c, texel] = Σ_k λ_k · values[vertex_k, c]` over the face covering the texel centre
+//! ([`crate::uv::rasterise`]), then islands are padded ([`crate::uv::pad_islands`]). The
+//! HeadCraft offset map (reference §4) is `render(registered) − render(template)`; by
+//! linearity that is the bake of the per-vertex offsets `registered − template`.
+
+use glam::Vec2;
+use rayon::prelude::*;
+
+use super::layout::{SEAM_TOLERANCE, UvLayout, split_seams, vertex_corner_uvs};
+use super::map::UvMap;
+use super::pad::pad_islands;
+use super::raster::{Coverage, rasterise};
+use super::sampler::sample_bilinear_cpu;
+use crate::error::{GeomError, Result};
+use crate::mesh::TriMesh;
+
+/// Map size and padding of a bake.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BakeOptions {
+    pub width: usize,
+    pub height: usize,
+    /// Texels each island grows outward after rasterisation.
+    pub padding: u32,
+}
+
+impl BakeOptions {
+    /// A `res × res` map padded by `padding` texels.
+    pub fn square(res: usize, padding: u32) -> BakeOptions {
+        BakeOptions {
+            width: res,
+            height: res,
+            padding,
+        }
+    }
+}
+
+/// A baked map with its `[H·W]` coverage before padding (`covered`) and after (`filled`).
+#[derive(Clone, Debug)]
+pub struct Baked {
+    pub map: UvMap,
+    pub covered: Vec<bool>,
+    pub filled: Vec<bool>,
+}
+
+/// `[C, H, W]` barycentric interpolation of per-vertex `values` (`[V·C]`, row-major
+/// `[V, C]`, indexed by `mesh.source_vertex`) over a coverage; uncovered texels are 0.
+pub fn interpolate_coverage(
+    mesh: &super::layout::UvMesh,
+    coverage: &Coverage,
+    values: &[f32],
+    channels: usize,
+) -> Result<UvMap> {
+    let (h, w) = (coverage.height, coverage.width);
+    let mut map = UvMap::zeros(channels, h, w)?;
+    let n = h * w;
+    let texel = |i: usize, c: usize| -> f32 {
+        let f = coverage.face[i];
+        if f == Coverage::NONE {
+            return 0.0;
+        }
+        let l = coverage.bary[i];
+        let face = mesh.faces[f as usize];
+        (0..3)
+            .map(|k| {
+                let v = mesh.source_vertex[face[k] as usize] as usize;
+                l[k] * values[v * channels + c]
+            })
+            .sum()
+    };
+    map.data
+        .par_chunks_mut(n)
+        .enumerate()
+        .for_each(|(c, plane)| {
+            plane
+                .iter_mut()
+                .enumerate()
+                .for_each(|(i, out)| *out = texel(i, c))
+        });
+    Ok(map)
+}
+
+/// Bake per-vertex `values` (`[V·C]`, row-major `[V, C]`) of a mesh with `faces`
+/// (`[F][3]`) through `layout` into a `[C, H, W]` map, padded by `options.padding`.
+pub fn bake_vertex_values(
+    num_vertices: usize,
+    faces: &[[u32; 3]],
+    layout: &UvLayout,
+    values: &[f32],
+    channels: usize,
+    options: &BakeOptions,
+) -> Result<Baked> {
+    if channels == 0 || values.len() != num_vertices * channels {
+        return Err(GeomError::ShapeMismatch(format!(
+            "{} values for {num_vertices} vertices × {channels} channels",
+            values.len()
+        )));
+    }
+    if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+        return Err(GeomError::InvalidArgument(format!(
+            "value {i} to bake is not finite"
+        )));
+    }
+    let mesh = split_seams(num_vertices, faces, layout, SEAM_TOLERANCE)?;
+    let coverage = rasterise(&mesh, options.width, options.height)?;
+    let mut map = interpolate_coverage(&mesh, &coverage, values, channels)?;
+    let covered = coverage.mask();
+    let filled = pad_islands(&mut map, &covered, options.padding)?;
+    Ok(Baked {
+        map,
+        covered,
+        filled,
+    })
+}
+
+/// The HeadCraft offset map `registered − template` (`[3, H, W]`, in the meshes' units)
+/// through `layout`. The two meshes must share faces (same topology).
+pub fn bake_offset_map(
+    template: &TriMesh,
+    registered: &TriMesh,
+    layout: &UvLayout,
+    options: &BakeOptions,
+) -> Result<Baked> {
+    if template.num_vertices() != registered.num_vertices()
+        || template.faces() != registered.faces()
+    {
+        return Err(GeomError::ShapeMismatch(format!(
+            "the registered mesh ({} vertices, {} faces) does not share the template's \
+             topology ({} vertices, {} faces)",
+            registered.num_vertices(),
+            registered.num_faces(),
+            template.num_vertices(),
+            template.num_faces()
+        )));
+    }
+    let values: Vec<f32> = registered
+        .positions()
+        .iter()
+        .zip(template.positions())
+        .flat_map(|(r, t)| (*r - *t).to_array())
+        .collect();
+    bake_vertex_values(
+        template.num_vertices(),
+        template.faces(),
+        layout,
+        &values,
+        3,
+        options,
+    )
+}
+
+/// Per-vertex values `[V·C]` read back from `map`: the mean of the bilinear samples at the
+/// vertex's distinct corner UVs (one on most vertices, one per side on seams; padding
+/// makes the sides agree). Vertices in no face read 0.
+pub fn sample_vertex_values(
+    map: &UvMap,
+    num_vertices: usize,
+    faces: &[[u32; 3]],
+    layout: &UvLayout,
+) -> Result<Vec<f32>> {
+    let uvs = vertex_corner_uvs(num_vertices, faces, layout, SEAM_TOLERANCE)?;
+    let c = map.channels;
+    let mut out = vec![0.0f32; num_vertices * c];
+    out.par_chunks_mut(c)
+        .zip(&uvs)
+        .for_each(|(o, list): (&mut [f32], &Vec<Vec2>)| {
+            if list.is_empty() {
+                return;
+            }
+            let s = sample_bilinear_cpu(map, list);
+            for chunk in s.chunks_exact(c) {
+                for ch in 0..c {
+                    o[ch] += chunk[ch] / list.len() as f32;
+                }
+            }
+        });
+    Ok(out)
+}
+
+/// How far the copies of seam vertices disagree in a map.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct SeamReport {
+    /// Number of vertices with more than one distinct UV.
+    pub seam_vertices: usize,
+    /// Largest `|sample(uv_a) − sample(uv_b)|` over seam vertices, copy pairs, channels.
+    pub max_difference: f32,
+    /// Mean over seam vertices of their largest difference.
+    pub mean_difference: f32,
+}
+
+/// Compare the samples of `map` at every pair of UV copies of each seam vertex.
+pub fn seam_report(
+    map: &UvMap,
+    num_vertices: usize,
+    faces: &[[u32; 3]],
+    layout: &UvLayout,
+) -> Result<SeamReport> {
+    let uvs = vertex_corner_uvs(num_vertices, faces, layout, SEAM_TOLERANCE)?;
+    let c = map.channels;
+    let diffs: Vec<f32> = uvs
+        .par_iter()
+        .filter(|l| l.len() > 1)
+        .map(|l| {
+            let s = sample_bilinear_cpu(map, l);
+            let mut worst = 0.0f32;
+            for a in 0..l.len() {
+                for b in a + 1..l.len() {
+                    for ch in 0..c {
+                        worst = worst.max((s[a * c + ch] - s[b * c + ch]).abs());
+                    }
+                }
+            }
+            worst
+        })
+        .collect();
+    let n = diffs.len();
+    Ok(SeamReport {
+        seam_vertices: n,
+        max_difference: diffs.iter().copied().fold(0.0, f32::max),
+        mean_difference: if n == 0 {
+            0.0
+        } else {
+            diffs.iter().sum::<f32>() / n as f32
+        },
+    })
+}
