@@ -53,8 +53,13 @@ fn report_linear_field(name: &str, mesh: &TriMesh, layout: &UvLayout, res: usize
     let got = sample_vertex_values(&baked.map, nv, mesh.faces(), layout).unwrap();
     let seams = seam_vertices(nv, mesh.faces(), layout, SEAM_TOLERANCE).unwrap();
     let copies = vertex_corner_uvs(nv, mesh.faces(), layout, SEAM_TOLERANCE).unwrap();
+    let foreign = baked.vertices_reading_foreign_texels(nv);
     let (mut away, mut seam, mut outside) = (Vec::new(), Vec::new(), 0);
+    let n_foreign = foreign.iter().filter(|f| **f).count();
     for v in 0..nv {
+        if foreign[v] {
+            continue;
+        }
         if copies[v]
             .iter()
             .any(|uv| uv.x < 0.0 || uv.x > 1.0 || uv.y < 0.0 || uv.y > 1.0)
@@ -73,7 +78,7 @@ fn report_linear_field(name: &str, mesh: &TriMesh, layout: &UvLayout, res: usize
     }
     away.sort_by(f32::total_cmp);
     seam.sort_by(f32::total_cmp);
-    let r = seam_report(&baked.map, nv, mesh.faces(), layout).unwrap();
+    let r = seam_report(&baked.map, nv, mesh.faces(), layout, Some(&foreign)).unwrap();
     let pct = |v: &[f32], q: f64| {
         v.get(((v.len() as f64 - 1.0) * q) as usize)
             .copied()
@@ -82,7 +87,8 @@ fn report_linear_field(name: &str, mesh: &TriMesh, layout: &UvLayout, res: usize
     eprintln!(
         "linear field {name} {res}²: relative error away from seams median {:.2e} p99 {:.2e} \
          max {:.2e} ({} vertices); at seams median {:.2e} max {:.2e} ({} vertices); \
-         {outside} vertices with UVs outside the map skipped; seam copies after padding \
+         {outside} vertices with UVs outside the map and {n_foreign} reading foreign texels \
+         (UV overlaps) skipped; seam copies after padding \
          differ by max {:.2e} (mean {:.2e}) in units of offsets up to {:.2e}",
         pct(&away, 0.5),
         pct(&away, 0.99),

@@ -184,13 +184,18 @@ pub struct BakeSummary {
     pub max_abs_offset: f32,
     pub seam_vertices: usize,
     pub seam_max_difference: f32,
+    /// Faces that overlap another face in UV space (their values are lost where they do).
+    pub overlapping_faces: usize,
+    /// Vertices whose bilinear lookups read another island's or an overlap's texels.
+    pub vertices_reading_foreign_texels: usize,
 }
 
 impl Report for BakeSummary {
     fn text(&self) -> String {
         format!(
             "{} [{}, {}, {}]: {:.1}% of texels covered ({:.1}% after padding), {} faces \
-             excluded, max |offset| {:.6}, {} seam vertices (max difference across a seam {:.3e})",
+             excluded, max |offset| {:.6}, {} seam vertices (max difference across a seam {:.3e}), \
+             {} faces overlapping in UV, {} vertices reading foreign texels",
             self.output.display(),
             self.shape[0],
             self.shape[1],
@@ -200,7 +205,9 @@ impl Report for BakeSummary {
             self.excluded_faces,
             self.max_abs_offset,
             self.seam_vertices,
-            self.seam_max_difference
+            self.seam_max_difference,
+            self.overlapping_faces,
+            self.vertices_reading_foreign_texels
         )
     }
 }
@@ -223,11 +230,13 @@ fn bake(args: &BakeArgs) -> anyhow::Result<()> {
         &BakeOptions::square(args.res, args.padding),
     )
     .with_context(|| format!("{} vs {}", args.mesh.display(), args.template.display()))?;
+    let foreign = baked.vertices_reading_foreign_texels(template.num_vertices());
     let seams = seam_report(
         &baked.map,
         template.num_vertices(),
         template.faces(),
         &layout,
+        Some(&foreign),
     )?;
     if is_png(&args.out) {
         write_map_png16(&args.out, &baked.map, args.working_scale)?;
@@ -245,6 +254,8 @@ fn bake(args: &BakeArgs) -> anyhow::Result<()> {
         max_abs_offset: baked.map.data.iter().fold(0.0, |m, v| m.max(v.abs())),
         seam_vertices: seams.seam_vertices,
         seam_max_difference: seams.max_difference,
+        overlapping_faces: baked.overlapped_faces.len(),
+        vertices_reading_foreign_texels: foreign.iter().filter(|f| **f).count(),
     }
     .print(args.json)
 }

@@ -29,6 +29,7 @@ struct LinearFieldReport {
     seam_max_difference: f32,
     covered: usize,
     outside: usize,
+    overlapped: usize,
 }
 
 fn linear_field(mesh: &TriMesh, layout: &UvLayout, res: usize, padding: u32) -> LinearFieldReport {
@@ -47,6 +48,19 @@ fn linear_field(mesh: &TriMesh, layout: &UvLayout, res: usize, padding: u32) -> 
     // Vertices with a UV outside the map (FLAME's custom layout puts 186 neck triangles
     // above v = 1) read the clamped border: left out of the figures, counted.
     let copies = vertex_corner_uvs(nv, mesh.faces(), layout, SEAM_TOLERANCE).unwrap();
+    // Vertices of faces that overlap another face in UV space (FLAME's eyeballs share one
+    // island) read the other face's values: left out, counted.
+    let mut overlapped = 0;
+    for (v, foreign) in baked
+        .vertices_reading_foreign_texels(nv)
+        .into_iter()
+        .enumerate()
+    {
+        if foreign && !touches_excluded[v] {
+            touches_excluded[v] = true;
+            overlapped += 1;
+        }
+    }
     let mut outside = 0;
     for (v, list) in copies.iter().enumerate() {
         if list
@@ -71,7 +85,8 @@ fn linear_field(mesh: &TriMesh, layout: &UvLayout, res: usize, padding: u32) -> 
             away.push(rel)
         }
     }
-    let report = seam_report(&baked.map, nv, mesh.faces(), layout).unwrap();
+    let foreign = baked.vertices_reading_foreign_texels(nv);
+    let report = seam_report(&baked.map, nv, mesh.faces(), layout, Some(&foreign)).unwrap();
     LinearFieldReport {
         median_rel_away: median(away.clone()),
         max_rel_away: away.iter().copied().fold(0.0, f32::max),
@@ -79,6 +94,7 @@ fn linear_field(mesh: &TriMesh, layout: &UvLayout, res: usize, padding: u32) -> 
         seam_max_difference: report.max_difference,
         covered: baked.covered.iter().filter(|c| **c).count(),
         outside,
+        overlapped,
     }
 }
 
@@ -109,6 +125,7 @@ fn linear_field_round_trips_within_the_bilinear_bound_on_the_sphere() {
     eprintln!("sphere L4, 256², padding 4: {r:?}");
     assert!(r.covered > 0);
     assert_eq!(r.outside, 0, "the sphere layout stays inside the map");
+    assert_eq!(r.overlapped, 0, "nor does it overlap itself");
     // A texel is 1/256; the field's UV gradient jumps between faces by O(|∇|) ≈ 0.1/0.22,
     // so the bilinear error is of order 1e-3 relative.
     assert!(r.median_rel_away < 1e-2, "{r:?}");
@@ -367,13 +384,19 @@ fn flame_level2_linear_field_in_the_custom_layout() {
     let dense_standard = transfer_layout(&parents, mesh.faces(), &standard).unwrap();
     assert_eq!(dense_custom.num_excluded(), 0);
     assert_eq!(dense_standard.num_excluded(), 0);
-    let r = linear_field(&dense, &dense_custom, 512, 8);
+    let r = linear_field(&dense, &dense_custom, 1024, 8);
     eprintln!(
-        "FLAME level 2 ({} vertices), custom layout, 512², padding 8: {r:?}",
+        "FLAME level 2 ({} vertices), custom layout, 1024², padding 8: {r:?}",
         dense.num_vertices()
     );
+    // Offsets are 10% of positions (~0.01 m). Away from seams the error is the bilinear
+    // one (texel × the jump of the UV gradient between faces), largest at mesh boundaries
+    // (eye sockets) where the UV is most compressed; seams are bounded likewise.
     assert!(r.median_rel_away < 1e-2, "{r:?}");
-    // The offsets are ~10% of positions of ~0.1 m: report the seam figures, bound them loosely.
-    assert!(r.max_rel_seam < 1.0, "{r:?}");
-    assert!(r.seam_max_difference < 0.01, "{r:?}");
+    assert!(r.max_rel_away < 0.15, "{r:?}");
+    assert!(r.max_rel_seam < 0.05, "{r:?}");
+    assert!(r.seam_max_difference < 1e-3, "{r:?}");
+    // Only the eyeballs (two eyes on one disc, each folded front-on-back) read foreign
+    // texels; the rest of the head does not.
+    assert!(r.overlapped < dense.num_vertices() / 5, "{r:?}");
 }

@@ -8,7 +8,7 @@
 use glam::Vec2;
 use rayon::prelude::*;
 
-use super::layout::{SEAM_TOLERANCE, UvLayout, split_seams, vertex_corner_uvs};
+use super::layout::{SEAM_TOLERANCE, UvLayout, UvMesh, split_seams, uv_islands, vertex_corner_uvs};
 use super::map::UvMap;
 use super::pad::pad_islands;
 use super::raster::{Coverage, rasterise};
@@ -42,12 +42,24 @@ pub struct Baked {
     pub map: UvMap,
     pub covered: Vec<bool>,
     pub filled: Vec<bool>,
+    /// The seam-split mesh that was rasterised.
+    pub mesh: UvMesh,
+    /// `[V']` island of each vertex copy of `mesh` ([`uv_islands`]).
+    pub copy_island: Vec<u32>,
+    /// `[H·W]` island whose value each texel holds after padding (`u32::MAX` empty).
+    pub texel_island: Vec<u32>,
+    /// `[H·W]` the value each texel holds (after padding) comes from a texel whose centre
+    /// lies in several faces ([`Coverage::contested`]).
+    pub texel_contested: Vec<bool>,
+    /// Sorted source faces that overlap a lower-index face in UV space and lost texels to
+    /// it (see [`Coverage::overlapped`]): their vertices read the other face's values.
+    pub overlapped_faces: Vec<u32>,
 }
 
 /// `[C, H, W]` barycentric interpolation of per-vertex `values` (`[V·C]`, row-major
 /// `[V, C]`, indexed by `mesh.source_vertex`) over a coverage; uncovered texels are 0.
 pub fn interpolate_coverage(
-    mesh: &super::layout::UvMesh,
+    mesh: &UvMesh,
     coverage: &Coverage,
     values: &[f32],
     channels: usize,
@@ -106,12 +118,70 @@ pub fn bake_vertex_values(
     let coverage = rasterise(&mesh, options.width, options.height)?;
     let mut map = interpolate_coverage(&mesh, &coverage, values, channels)?;
     let covered = coverage.mask();
-    let filled = pad_islands(&mut map, &covered, options.padding)?;
+    let source = pad_islands(&mut map, &covered, options.padding)?;
+    let filled = source.iter().map(|&s| s != u32::MAX).collect();
+    let copy_island = uv_islands(&mesh);
+    let texel_island = source
+        .iter()
+        .map(|&s| match s {
+            u32::MAX => u32::MAX,
+            s => copy_island[mesh.faces[coverage.face[s as usize] as usize][0] as usize],
+        })
+        .collect();
+    let texel_contested = source
+        .iter()
+        .map(|&s| s != u32::MAX && coverage.contested[s as usize])
+        .collect();
+    let mut overlapped_faces: Vec<u32> = coverage
+        .overlapped
+        .iter()
+        .map(|&f| mesh.source_face[f as usize])
+        .collect();
+    overlapped_faces.sort_unstable();
+    overlapped_faces.dedup();
     Ok(Baked {
         map,
         covered,
         filled,
+        mesh,
+        copy_island,
+        texel_island,
+        texel_contested,
+        overlapped_faces,
     })
+}
+
+impl Baked {
+    /// `[V]` flags (`num_vertices` source vertices): some UV copy of the vertex reads, among
+    /// its four bilinear texels, a value that is not unambiguously its own surface's — one
+    /// from another UV island (islands overlapping, as FLAME's two eyeballs do in the
+    /// custom layout, or abutting closer than a texel) or from a contested texel (the layout
+    /// folds over itself, as each eyeball's front and back do). Such vertices cannot get
+    /// their own values back from the map.
+    pub fn vertices_reading_foreign_texels(&self, num_vertices: usize) -> Vec<bool> {
+        let (w, h) = (self.map.width, self.map.height);
+        let mut out = vec![false; num_vertices];
+        for (copy, (&uv, &v)) in self
+            .mesh
+            .uvs
+            .iter()
+            .zip(&self.mesh.source_vertex)
+            .enumerate()
+        {
+            let p = super::sampler::uv_to_pixel(uv, w, h);
+            let (x0, y0) = (p.x.floor(), p.y.floor());
+            let cl = |i: f32, n: usize| (i.max(0.0) as usize).min(n - 1);
+            for (dy, dx) in [(0.0, 0.0), (0.0, 1.0), (1.0, 0.0), (1.0, 1.0)] {
+                let i = cl(y0 + dy, h) * w + cl(x0 + dx, w);
+                let t = self.texel_island[i];
+                let foreign = t != u32::MAX && t != self.copy_island[copy];
+                if (foreign || self.texel_contested[i]) && (v as usize) < num_vertices {
+                    out[v as usize] = true;
+                }
+            }
+        }
+        out
+    }
 }
 
 /// The HeadCraft offset map `registered − template` (`[3, H, W]`, in the meshes' units)
@@ -189,19 +259,30 @@ pub struct SeamReport {
     pub mean_difference: f32,
 }
 
-/// Compare the samples of `map` at every pair of UV copies of each seam vertex.
+/// Compare the samples of `map` at every pair of UV copies of each seam vertex, leaving
+/// out vertices flagged in `skip` (`[V]`, e.g. [`Baked::vertices_reading_foreign_texels`]).
 pub fn seam_report(
     map: &UvMap,
     num_vertices: usize,
     faces: &[[u32; 3]],
     layout: &UvLayout,
+    skip: Option<&[bool]>,
 ) -> Result<SeamReport> {
     let uvs = vertex_corner_uvs(num_vertices, faces, layout, SEAM_TOLERANCE)?;
+    if let Some(s) = skip
+        && s.len() != num_vertices
+    {
+        return Err(GeomError::ShapeMismatch(format!(
+            "{} skip flags for {num_vertices} vertices",
+            s.len()
+        )));
+    }
     let c = map.channels;
     let diffs: Vec<f32> = uvs
         .par_iter()
-        .filter(|l| l.len() > 1)
-        .map(|l| {
+        .enumerate()
+        .filter(|(v, l)| l.len() > 1 && !skip.is_some_and(|s| s[*v]))
+        .map(|(_, l)| {
             let s = sample_bilinear_cpu(map, l);
             let mut worst = 0.0f32;
             for a in 0..l.len() {

@@ -215,6 +215,37 @@ pub fn split_seams(
     Ok(mesh)
 }
 
+/// `[V']` island of every vertex copy of a seam-split mesh: the connected components of
+/// its faces, numbered `0..` in order of their lowest copy index.
+pub fn uv_islands(mesh: &UvMesh) -> Vec<u32> {
+    fn find(parent: &mut [u32], mut x: u32) -> u32 {
+        while parent[x as usize] != x {
+            parent[x as usize] = parent[parent[x as usize] as usize];
+            x = parent[x as usize];
+        }
+        x
+    }
+    let mut parent: Vec<u32> = (0..mesh.uvs.len() as u32).collect();
+    for f in &mesh.faces {
+        for k in 1..3 {
+            let (a, b) = (find(&mut parent, f[0]), find(&mut parent, f[k]));
+            parent[a.max(b) as usize] = a.min(b);
+        }
+    }
+    let mut label = vec![u32::MAX; parent.len()];
+    let mut next = 0;
+    (0..parent.len() as u32)
+        .map(|v| {
+            let r = find(&mut parent, v) as usize;
+            if label[r] == u32::MAX {
+                label[r] = next;
+                next += 1;
+            }
+            label[r]
+        })
+        .collect()
+}
+
 /// Read a face-corner layout stored as a float `.npy` of shape `[F, 3, 2]` (the standard
 /// FLAME layout, `flame_triangle_uvs.npy`).
 pub fn read_layout_npy(path: impl AsRef<Path>) -> Result<UvLayout> {

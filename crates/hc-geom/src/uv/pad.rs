@@ -11,8 +11,9 @@ use crate::error::{GeomError, Result};
 /// of the nearest (Euclidean) source texel among its neighbours' sources (ties: the lower
 /// texel index), so every texel within Chebyshev distance `rings` of an island takes the
 /// value of a nearby covered texel (the nearest one, up to the propagation approximation of
-/// distance-transform sweeps). Deterministic. Returns the `[H·W]` filled mask.
-pub fn pad_islands(map: &mut UvMap, covered: &[bool], rings: u32) -> Result<Vec<bool>> {
+/// distance-transform sweeps). Deterministic. Returns `[H·W]` the covered texel whose value
+/// each texel now holds (itself where covered, `u32::MAX` where still empty).
+pub fn pad_islands(map: &mut UvMap, covered: &[bool], rings: u32) -> Result<Vec<u32>> {
     let (h, w) = (map.height, map.width);
     if covered.len() != h * w {
         return Err(GeomError::ShapeMismatch(format!(
@@ -83,7 +84,7 @@ pub fn pad_islands(map: &mut UvMap, covered: &[bool], rings: u32) -> Result<Vec<
             }
         });
     }
-    Ok(source.iter().map(|&s| s != u32::MAX).collect())
+    Ok(source)
 }
 
 #[cfg(test)]
@@ -99,13 +100,14 @@ mod tests {
         let mut covered = vec![false; 9];
         covered[2] = true;
         covered[6] = true;
-        let filled = pad_islands(&mut m, &covered, 1).unwrap();
+        let source = pad_islands(&mut m, &covered, 1).unwrap();
         assert_eq!(m.data, vec![0.0, 1.0, 1.0, 1.0, 0.0, 5.0, 5.0, 5.0, 0.0]);
-        assert_eq!(filled.iter().filter(|f| **f).count(), 6);
-        let filled = pad_islands(&mut m, &covered, 5).unwrap();
+        let none = u32::MAX;
+        assert_eq!(source, vec![none, 2, 2, 2, none, 6, 6, 6, none]);
+        let source = pad_islands(&mut m, &covered, 5).unwrap();
         // Texel 4 is equidistant: the lower source index (2) wins.
         assert_eq!(m.data, vec![1.0, 1.0, 1.0, 1.0, 1.0, 5.0, 5.0, 5.0, 5.0]);
-        assert!(filled.iter().all(|f| *f));
+        assert_eq!(source, vec![2, 2, 2, 2, 2, 6, 6, 6, 6]);
         assert!(pad_islands(&mut m, &covered[..3], 1).is_err());
     }
 }

@@ -31,6 +31,13 @@ pub struct Coverage {
     pub face: Vec<u32>,
     /// `[H·W]` barycentrics of the texel centre (zeros where uncovered).
     pub bary: Vec<[f32; 3]>,
+    /// Sorted UV-mesh faces that contain a texel centre already given to a lower-index
+    /// face: they overlap another face in UV space (e.g. FLAME's two eyeballs share one
+    /// island of the custom layout), so the map cannot hold their values there.
+    pub overlapped: Vec<u32>,
+    /// `[H·W]` the texel centre lies in more than one face (UV overlap, e.g. the front and
+    /// back of FLAME's eyeballs map onto one disc): the texel holds the lowest face's value.
+    pub contested: Vec<bool>,
 }
 
 impl Coverage {
@@ -150,11 +157,15 @@ pub fn rasterise(mesh: &UvMesh, width: usize, height: usize) -> Result<Coverage>
     }
     let mut face = vec![Coverage::NONE; width * height];
     let mut bary = vec![[0.0f32; 3]; width * height];
-    face.par_chunks_mut(BAND * width)
+    let mut contested = vec![false; width * height];
+    let overlapped: Vec<Vec<u32>> = face
+        .par_chunks_mut(BAND * width)
         .zip(bary.par_chunks_mut(BAND * width))
+        .zip(contested.par_chunks_mut(BAND * width))
         .zip(&bins)
         .enumerate()
-        .for_each(|(band, ((face, bary), bin))| {
+        .map(|(band, (((face, bary), contested), bin))| {
+            let mut lost = Vec::new();
             let row0 = band * BAND;
             let rows_here = face.len() / width;
             for &fi in bin {
@@ -169,13 +180,15 @@ pub fn rasterise(mesh: &UvMesh, width: usize, height: usize) -> Result<Coverage>
                     let py = row as i64 * SUB + SUB / 2;
                     for col in t.cols.0..t.cols.1 {
                         let i = (row - row0) * width + col;
-                        if face[i] != Coverage::NONE {
-                            continue;
-                        }
                         let q = [col as i64 * SUB + SUB / 2, py];
                         let w = [edge(b, c, q), edge(c, a, q), edge(a, b, q)];
                         let inside = (0..3).all(|k| w[k] > 0 || (w[k] == 0 && own[k]));
-                        if inside {
+                        if inside && face[i] != Coverage::NONE {
+                            contested[i] = true;
+                            if lost.last() != Some(&fi) {
+                                lost.push(fi);
+                            }
+                        } else if inside {
                             face[i] = fi;
                             let mut l = [0.0f32; 3];
                             for k in 0..3 {
@@ -186,12 +199,19 @@ pub fn rasterise(mesh: &UvMesh, width: usize, height: usize) -> Result<Coverage>
                     }
                 }
             }
-        });
+            lost
+        })
+        .collect();
+    let mut overlapped: Vec<u32> = overlapped.into_iter().flatten().collect();
+    overlapped.sort_unstable();
+    overlapped.dedup();
     Ok(Coverage {
         width,
         height,
         face,
         bary,
+        overlapped,
+        contested,
     })
 }
 
@@ -254,6 +274,18 @@ mod tests {
         m.source_face.push(2);
         let cov = rasterise(&m, 16, 16).unwrap();
         assert!(!cov.face.contains(&2));
+        assert_eq!(cov.overlapped, vec![2]);
+        assert_eq!(
+            cov.contested.iter().filter(|c| **c).count(),
+            cov.face.iter().filter(|&&f| f == 0).count(),
+            "every texel of face 0 is also inside its copy"
+        );
+        assert!(
+            rasterise(&square(false), 16, 16)
+                .unwrap()
+                .overlapped
+                .is_empty()
+        );
         assert!(rasterise(&m, 0, 4).is_err());
         m.faces.push([0, 1, 9]);
         assert!(rasterise(&m, 4, 4).is_err());
