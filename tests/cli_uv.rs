@@ -285,3 +285,42 @@ fn bad_input_fails_cleanly() {
     assert!(!out.status.success() && out.status.code() != Some(101));
     assert!(!out_map.exists());
 }
+
+/// On the FLAME template (when the reference data is there): bake a registration-like
+/// offset (the NPHM-scale sample brought back to FLAME metres) in both FLAME layouts.
+#[test]
+fn flame_bake_in_the_custom_and_standard_layouts() {
+    let Some(dir) =
+        hc_geom::testdata::flame_dir_or_skip(env!("CARGO_MANIFEST_DIR"), "flame_bake_cli")
+    else {
+        return;
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    let sample = hc_geom::io::read_mesh(dir.join("sample_flame.ply")).unwrap();
+    let registered = tmp.path().join("registered.ply");
+    let r = sample.map_positions(|p| p * 0.25).unwrap();
+    write_ply(&registered, &r, PlyEncoding::BinaryLittleEndian).unwrap();
+    let template = dir.join("flame_uv_mod.obj");
+    for layout in ["custom", "standard"] {
+        let map = tmp.path().join(format!("{layout}.npy"));
+        let out = headcraft(&[
+            "uv",
+            "bake",
+            "--mesh",
+            registered.to_str().unwrap(),
+            "--template",
+            template.to_str().unwrap(),
+            "--layout",
+            layout,
+            "--res",
+            "256",
+            "--out",
+            map.to_str().unwrap(),
+            "--json",
+        ]);
+        ok(&out);
+        let s: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert!(s["covered_fraction"].as_f64().unwrap() > 0.3, "{s}");
+        assert_eq!(read_npy_f32(&map).unwrap().shape(), &[3, 256, 256]);
+    }
+}

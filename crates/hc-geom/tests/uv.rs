@@ -400,3 +400,56 @@ fn flame_level2_linear_field_in_the_custom_layout() {
     // texels; the rest of the head does not.
     assert!(r.overlapped < dense.num_vertices() / 5, "{r:?}");
 }
+
+/// The official stage-1 mask (standard layout) read per vertex: the scalp is mostly free,
+/// the face and the ears are frozen; rasterising that vertex mask back into the standard
+/// layout agrees with the PNG on most covered texels.
+#[test]
+fn flame_stage1_mask_per_vertex_and_back() {
+    let test = "flame_stage1_mask_per_vertex_and_back";
+    let Some((mesh, _, standard)) = flame(test) else {
+        return;
+    };
+    let dir = hc_geom::testdata::flame_dir(env!("CARGO_MANIFEST_DIR")).unwrap();
+    let image =
+        hc_geom::io::read_png(dir.join("flame_uv_mask_stage1_allowed_no_face.png")).unwrap();
+    let nv = mesh.num_vertices();
+    let free = vertex_mask_from_uv_mask(&image, 0, 0.5, nv, mesh.faces(), &standard).unwrap();
+    let regions =
+        hc_geom::mesh::VertexRegions::load_json(dir.join("flame_regions.json"), nv).unwrap();
+    let share = |name: &str| {
+        let idx = regions.require(name).unwrap();
+        idx.iter().filter(|&&v| free[v as usize]).count() as f64 / idx.len() as f64
+    };
+    let (scalp, face, ear) = (share("scalp"), share("face"), share("left_ear"));
+    eprintln!("stage-1 mask: free share of scalp {scalp:.3}, face {face:.3}, left ear {ear:.3}");
+    assert!(scalp > 0.7 && face < 0.1 && ear < 0.1);
+    let (w, h) = (image.width as usize, image.height as usize);
+    let back = rasterise_vertex_mask(
+        nv,
+        mesh.faces(),
+        &standard,
+        &free,
+        &BakeOptions {
+            width: w,
+            height: h,
+            padding: 0,
+        },
+    )
+    .unwrap();
+    let png = image.channel_f32(0).unwrap();
+    let cover = split_seams(nv, mesh.faces(), &standard, SEAM_TOLERANCE)
+        .and_then(|m| rasterise(&m, w, h))
+        .unwrap()
+        .mask();
+    let (mut agree, mut total) = (0usize, 0usize);
+    for i in 0..w * h {
+        if cover[i] {
+            total += 1;
+            agree += usize::from(back[i] == (png[i] >= 0.5));
+        }
+    }
+    let frac = agree as f64 / total as f64;
+    eprintln!("stage-1 mask round trip: {frac:.4} of {total} covered texels agree");
+    assert!(frac > 0.95, "{frac}");
+}
