@@ -207,6 +207,30 @@ fn layout_transfer_to_a_dense_mesh_excludes_seam_straddling_faces() {
         dense.corner_uvs().unwrap(),
         "the subdivision's own UVs"
     );
+    // The adaptive (MeshLab-style) mode the HeadCraft pipeline uses carries parents too.
+    let adaptive = SubdivisionParams::Adaptive {
+        max_edge: 0.3,
+        iterations: 2,
+    };
+    let (asub, aparents) = subdivide_with_parents(&coarse, &adaptive).unwrap();
+    let plain = hc_geom::subdiv::subdivide(&coarse, &adaptive).unwrap();
+    assert_eq!(
+        asub.mesh.faces(),
+        plain.mesh.faces(),
+        "same topology as a plain run"
+    );
+    assert!(plain.mesh.num_faces() > coarse.num_faces());
+    let alayout = transfer_layout(&aparents, coarse.faces(), &layout).unwrap();
+    assert_eq!(alayout.num_excluded(), 0);
+    for (a, b) in alayout
+        .corner_uvs()
+        .iter()
+        .zip(plain.mesh.corner_uvs().unwrap())
+    {
+        for k in 0..3 {
+            assert!((a[k] - b[k]).length() < 1e-6, "{a:?} vs {b:?}");
+        }
+    }
     // A second layout of the coarse mesh (mirror the islands) transfers the same way.
     let mirrored: Vec<[Vec2; 3]> = layout
         .corner_uvs()
