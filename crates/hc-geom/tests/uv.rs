@@ -183,9 +183,14 @@ fn bake_rejects_mismatched_topology() {
     let (m, layout) = seam_sphere(1);
     let other = icosphere(2);
     assert!(bake_offset_map(&m, &other, &layout, &BakeOptions::square(16, 0)).is_err());
-    let (m0, layout0) = seam_sphere(0);
+    // A layout of another topology (20 faces for an 80-face mesh).
+    let (_, layout0) = seam_sphere(0);
     assert!(bake_offset_map(&m, &m, &layout0, &BakeOptions::square(16, 0)).is_err());
-    let _ = m0;
+    // Non-finite values are refused.
+    let mut bad = vec![0.0f32; m.num_vertices()];
+    bad[3] = f32::NAN;
+    let opts = BakeOptions::square(16, 0);
+    assert!(bake_vertex_values(m.num_vertices(), m.faces(), &layout, &bad, 1, &opts).is_err());
 }
 
 /// Subdivide the seam sphere; its dense layout from the exact corner parents never

@@ -32,7 +32,7 @@ pub use bake::{
 };
 pub use layout::{
     SEAM_TOLERANCE, UvLayout, UvMesh, read_layout_npy, read_layout_obj, seam_vertices, split_seams,
-    vertex_corner_uvs, vertex_uvs,
+    uv_islands, vertex_corner_uvs, vertex_uvs,
 };
 pub use map::{
     PNG_RANGE, UvMap, decode_png16, encode_png16, from_training_sample, join_halves, read_map,
