@@ -89,7 +89,7 @@ fn report_linear_field(name: &str, mesh: &TriMesh, layout: &UvLayout, res: usize
          max {:.2e} ({} vertices); at seams median {:.2e} max {:.2e} ({} vertices); \
          {outside} vertices with UVs outside the map and {n_foreign} reading foreign texels \
          (UV overlaps) skipped; seam copies after padding \
-         differ by max {:.2e} (mean {:.2e}) in units of offsets up to {:.2e}",
+         differ by max {:.2e} (mean {:.2e}; {} seam vertices with a copy outside the map not compared) in units of offsets up to {:.2e}",
         pct(&away, 0.5),
         pct(&away, 0.99),
         pct(&away, 1.0),
@@ -99,6 +99,7 @@ fn report_linear_field(name: &str, mesh: &TriMesh, layout: &UvLayout, res: usize
         seam.len(),
         r.max_difference,
         r.mean_difference,
+        r.outside_map,
         baked.map.data.iter().fold(0.0f32, |m, v| m.max(v.abs())),
     );
 }

@@ -184,6 +184,8 @@ pub struct BakeSummary {
     pub max_abs_offset: f32,
     pub seam_vertices: usize,
     pub seam_max_difference: f32,
+    /// Seam vertices not compared because a UV copy lies outside the map.
+    pub seam_vertices_outside_map: usize,
     /// Faces that overlap another face in UV space (their values are lost where they do).
     pub overlapping_faces: usize,
     /// Vertices whose bilinear lookups read another island's or an overlap's texels.
@@ -254,6 +256,7 @@ fn bake(args: &BakeArgs) -> anyhow::Result<()> {
         max_abs_offset: baked.map.data.iter().fold(0.0, |m, v| m.max(v.abs())),
         seam_vertices: seams.seam_vertices,
         seam_max_difference: seams.max_difference,
+        seam_vertices_outside_map: seams.outside_map,
         overlapping_faces: baked.overlapped_faces.len(),
         vertices_reading_foreign_texels: foreign.iter().filter(|f| **f).count(),
     }

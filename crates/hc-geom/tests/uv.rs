@@ -424,7 +424,7 @@ fn flame_level2_linear_field_in_the_custom_layout() {
     assert!(r.median_rel_away < 1e-2, "{r:?}");
     assert!(r.max_rel_away < 0.15, "{r:?}");
     assert!(r.max_rel_seam < 0.05, "{r:?}");
-    assert!(r.seam_max_difference < 1e-3, "{r:?}");
+    assert!(r.seam_max_difference < 3e-4, "{r:?}");
     // Only the eyeballs (two eyes on one disc, each folded front-on-back) read foreign
     // texels; the rest of the head does not.
     assert!(r.overlapped < dense.num_vertices() / 5, "{r:?}");

@@ -251,8 +251,11 @@ pub fn sample_vertex_values(
 /// How far the copies of seam vertices disagree in a map.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct SeamReport {
-    /// Number of vertices with more than one distinct UV.
+    /// Number of vertices with more than one distinct UV, compared below.
     pub seam_vertices: usize,
+    /// Seam vertices left out because a UV copy lies outside `[0, 1]²` (it reads the
+    /// clamped border; FLAME's custom layout puts neck triangles above `v = 1`).
+    pub outside_map: usize,
     /// Largest `|sample(uv_a) − sample(uv_b)|` over seam vertices, copy pairs, channels.
     pub max_difference: f32,
     /// Mean over seam vertices of their largest difference.
@@ -278,10 +281,20 @@ pub fn seam_report(
         )));
     }
     let c = map.channels;
+    let inside = |l: &[Vec2]| {
+        l.iter()
+            .all(|uv| (0.0..=1.0).contains(&uv.x) && (0.0..=1.0).contains(&uv.y))
+    };
+    let compared = |v: usize, l: &[Vec2]| l.len() > 1 && !skip.is_some_and(|s| s[v]);
+    let outside_map = uvs
+        .iter()
+        .enumerate()
+        .filter(|(v, l)| compared(*v, l) && !inside(l))
+        .count();
     let diffs: Vec<f32> = uvs
         .par_iter()
         .enumerate()
-        .filter(|(v, l)| l.len() > 1 && !skip.is_some_and(|s| s[*v]))
+        .filter(|(v, l)| compared(*v, l) && inside(l))
         .map(|(_, l)| {
             let s = sample_bilinear_cpu(map, l);
             let mut worst = 0.0f32;
@@ -298,6 +311,7 @@ pub fn seam_report(
     let n = diffs.len();
     Ok(SeamReport {
         seam_vertices: n,
+        outside_map,
         max_difference: diffs.iter().copied().fold(0.0, f32::max),
         mean_difference: if n == 0 {
             0.0
