@@ -4,6 +4,7 @@
 mod mesh;
 mod output;
 mod register;
+mod uv;
 
 use clap::{Parser, Subcommand};
 
@@ -26,6 +27,9 @@ pub enum Command {
     Mesh(mesh::MeshCommand),
     /// Two-stage registration of displacements over an NPHM-layout dataset.
     Register(register::RegisterArgs),
+    /// UV maps: bake offset maps, sample them at a template's vertices, preview them.
+    #[command(subcommand)]
+    Uv(uv::UvCommand),
 }
 
 /// Run a parsed command line.
@@ -34,5 +38,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Demo(args) => crate::demo::run(&args),
         Command::Mesh(cmd) => mesh::run(cmd),
         Command::Register(args) => register::run(&args),
+        Command::Uv(cmd) => uv::run(cmd),
     }
 }
