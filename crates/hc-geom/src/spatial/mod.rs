@@ -3,17 +3,22 @@
 //! - [`PointIndex`]: exact nearest / k-nearest neighbours in a fixed cloud (kiddo k-d tree).
 //! - [`MeshIndex`]: closest point on a triangle mesh and first ray hit (obvhs BVH2).
 //! - [`closest_point_on_triangle`], [`ray_triangle_intersect`]: the per-triangle kernels.
+//! - [`self_intersections`], [`triangles_intersect`]: intersecting face pairs (BVH candidates).
 //!
 //! Everything here is discrete (indices, barycentrics) and runs outside the autodiff
 //! graph; batch queries run in parallel with rayon.
 
 mod bvh;
+mod intersect;
 mod mesh_index;
 mod point_index;
 mod ray;
 mod triangle;
 
 pub use bvh::{bvh_nearest, point_aabb_dist2};
+pub use intersect::{
+    faces_intersect, segment_intersects_triangle, self_intersections, triangles_intersect,
+};
 pub use mesh_index::{ClosestPoint, MeshIndex, RayHit};
 pub use point_index::{Neighbor, PointIndex};
 pub use ray::ray_triangle_intersect;

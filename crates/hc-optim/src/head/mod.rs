@@ -7,6 +7,7 @@ pub mod landmarks;
 pub mod lbs;
 pub mod model;
 pub mod params;
+pub mod procedural;
 pub mod rotation;
 
 pub use flame::{FlameArrays, FlameConfig, FlameModel};
@@ -15,4 +16,5 @@ pub use landmarks::LandmarkEmbedding;
 pub use lbs::{LbsData, LbsModel, LbsOutput};
 pub use model::{HeadModel, HeadTemplate};
 pub use params::{HeadParams, ParamDims};
+pub use procedural::{ProceduralConfig, ProceduralHead, ProceduralModel, SyntheticBasisConfig};
 pub use rotation::rodrigues;
