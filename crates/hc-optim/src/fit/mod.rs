@@ -1,0 +1,393 @@
+//! Fitting a head model to a scan: the "FLAME fit" registration starts from.
+//!
+//! 1. **Similarity from landmarks** (when the scan has them): Umeyama between the model's
+//!    rest landmarks and the scan's gives rotation R, translation and (optionally) scale
+//!    s. The scan is divided by s (the model has no scale parameter), R initialises the
+//!    global joint's axis-angle and the translation is chosen so the landmark centroids
+//!    agree. Without landmarks the centroids of model and scan are aligned.
+//! 2. **Adam** over identity β, expression ψ, the pose of the chosen joints (global and
+//!    jaw by default) and the translation, in two phases: landmarks only, then landmarks
+//!    plus a robust surface term in both directions:
+//!
+//! ```text
+//! E = w_l · mean_l ‖L_l(p) − L*_l‖²            (w_l lowered once the surface terms join)
+//!   + w_s · mean_k ρ(d²(s_k, model))  + w_m · mean_i ρ(d²(v_i, scan))
+//!   + w_β ‖β‖² + w_ψ ‖ψ‖² + w_θ ‖θ_jaw‖²,        ρ(d²) = c² d² / (d² + c²)  (Geman–McClure)
+//! ```
+//!
+//! in millimetres² (so the weights read naturally). `d²(s, model)` is the squared distance
+//! from a scan sample to the current model surface (closest face and barycentrics found
+//! on the CPU each iteration, distance differentiable in the vertices:
+//! `hc_geom::loss::samples_to_moving_surface_distance`), `d²(v, scan)` from a model
+//! vertex to the fixed scan surface (`hc_geom::loss::FixedSurface`), or to the nearest
+//! scan point when the scan has no faces. The Geman–McClure kernel caps the influence of
+//! hair, holes and outliers: a residual far beyond `c` contributes ≈ c² and no gradient.
+//! Parameters are optimised in scaled units (β, ψ: 1; pose: 0.1 rad; translation: 1 cm)
+//! so one Adam learning rate fits all.
+
+use burn::optim::{AdamConfig, Optimizer};
+use burn::tensor::{Device, Tensor};
+use glam::{Mat3, Quat, Vec3};
+use hc_geom::loss::{FixedSurface, MovingSurface, Reduction};
+use hc_geom::spatial::PointIndex;
+use hc_geom::tensor::{floats_to_tensor, points_to_tensor, tensor_to_f64};
+use hc_geom::{GeomError, TriMesh};
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+use rand::seq::SliceRandom;
+use serde::{Deserialize, Serialize};
+
+use crate::align::{Similarity, umeyama};
+use crate::error::{OptimError, Result};
+use crate::head::{HeadModel, HeadParams};
+use crate::synth::ParamValues;
+
+/// Every knob of [`fit_head`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FitConfig {
+    /// Adam iterations on landmarks only, then with the surface terms.
+    pub landmark_iterations: usize,
+    pub surface_iterations: usize,
+    /// Adam learning rate (scaled units).
+    pub learning_rate: f64,
+    /// Landmark weight in the landmark phase, and once the surface terms join (noisy
+    /// detections should not outvote the surface).
+    pub landmark_weight: f64,
+    pub surface_landmark_weight: f64,
+    pub scan_to_model_weight: f64,
+    pub model_to_scan_weight: f64,
+    /// Geman–McClure scale c, metres.
+    pub robust_scale: f64,
+    pub shape_prior: f64,
+    pub expression_prior: f64,
+    pub jaw_prior: f64,
+    /// Joints whose pose is fitted (FLAME order: 0 global, 1 neck, 2 jaw, 3–4 eyes);
+    /// joints beyond the model's are ignored.
+    pub joints: Vec<usize>,
+    /// Estimate a scale from the landmarks (scans not in metres, e.g. NPHM's 4×).
+    pub estimate_scale: bool,
+    /// Scan samples used by the scan → model term.
+    pub max_scan_samples: usize,
+    pub seed: u64,
+}
+
+impl Default for FitConfig {
+    fn default() -> Self {
+        FitConfig {
+            landmark_iterations: 100,
+            surface_iterations: 200,
+            learning_rate: 0.03,
+            landmark_weight: 1.0,
+            surface_landmark_weight: 0.1,
+            scan_to_model_weight: 1.0,
+            model_to_scan_weight: 1.0,
+            robust_scale: 0.003,
+            shape_prior: 1e-4,
+            expression_prior: 1e-4,
+            jaw_prior: 0.01,
+            joints: vec![0, 2],
+            estimate_scale: false,
+            max_scan_samples: 8000,
+            seed: 0,
+        }
+    }
+}
+
+/// The terms of one iteration (weighted, mm²).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FitRecord {
+    pub iteration: usize,
+    pub total: f64,
+    pub landmarks: f64,
+    pub scan_to_model: f64,
+    pub model_to_scan: f64,
+    pub prior: f64,
+}
+
+/// The result of [`fit_head`].
+#[derive(Clone, Debug)]
+pub struct HeadFit {
+    /// Fitted parameters (in the model's frame, after dividing the scan by `scale`).
+    pub params: ParamValues,
+    /// The landmark similarity (identity rotation and translation when there were no
+    /// landmarks) and the scale applied to the scan.
+    pub similarity: Similarity,
+    pub scale: f32,
+    /// The fitted coarse head in the scan's frame (× `scale`).
+    pub mesh: TriMesh,
+    pub history: Vec<FitRecord>,
+}
+
+/// Parameter scaling: optimised value × scale = parameter.
+const POSE_UNIT: f64 = 0.1;
+const TRANSLATION_UNIT: f64 = 0.01;
+
+/// Fit `model` to a scan: `scan` (a mesh, possibly with no faces: then a point set) and
+/// optional `landmarks` `[L]` matching the model's landmark embedding. Runs on `device`
+/// (autodiff is enabled on it here). `progress` sees every iteration's record.
+pub fn fit_head(
+    model: &dyn HeadModel,
+    scan: &TriMesh,
+    landmarks: Option<&[Vec3]>,
+    config: &FitConfig,
+    device: &Device,
+    mut progress: impl FnMut(&FitRecord),
+) -> Result<HeadFit> {
+    if scan.num_vertices() == 0 {
+        return Err(OptimError::InvalidArgument(
+            "the scan has no vertices".into(),
+        ));
+    }
+    if !(config.robust_scale.is_finite() && config.robust_scale > 0.0) {
+        return Err(OptimError::InvalidArgument(
+            "robust scale must be positive".into(),
+        ));
+    }
+    let device = device.clone().autodiff();
+    let dtype = hc_geom::backend::default_float_dtype(&device);
+    let dims = model.dims();
+    let zero = ParamValues::zeros(dims);
+
+    // 1. Similarity from landmarks.
+    let rest_lmk = match (landmarks, model.landmark_embedding()) {
+        (Some(l), Some(e)) => {
+            if l.len() != e.len() {
+                return Err(OptimError::InvalidArgument(format!(
+                    "{} landmarks given, the model has {}",
+                    l.len(),
+                    e.len()
+                )));
+            }
+            Some(points(model.landmarks(&zero.to_params(&device))?)?)
+        }
+        (Some(_), None) => {
+            return Err(OptimError::InvalidArgument(
+                "landmarks given, but the model has no landmark embedding".into(),
+            ));
+        }
+        _ => None,
+    };
+    let similarity = match (&rest_lmk, landmarks) {
+        (Some(src), Some(dst)) => umeyama(src, dst, config.estimate_scale)?,
+        _ => {
+            let c = |p: &[Vec3]| p.iter().copied().sum::<Vec3>() / p.len() as f32;
+            Similarity {
+                rotation: Mat3::IDENTITY,
+                scale: 1.0,
+                translation: c(scan.positions()) - c(model.template().mesh.positions()),
+            }
+        }
+    };
+    let scale = similarity.scale;
+    let inv = 1.0 / scale;
+    let scan_m = scan.map_positions(|p| p * inv)?;
+    let target: Option<Vec<Vec3>> = landmarks.map(|l| l.iter().map(|p| *p * inv).collect());
+
+    // Initial pose: R on the global joint; translation so the centroids agree.
+    let (axis, angle) = Quat::from_mat3(&similarity.rotation).to_axis_angle();
+    let mut init = zero.clone();
+    if dims.joints > 0 {
+        let aa = axis * angle;
+        init.pose[..3].copy_from_slice(&[aa.x as f64, aa.y as f64, aa.z as f64]);
+    }
+    let rotated = points(model.vertices(&init.to_params(&device))?)?;
+    let (from, to) = match (&target, &rest_lmk) {
+        (Some(t), Some(_)) => (
+            points(model.landmarks(&init.to_params(&device))?)?,
+            t.clone(),
+        ),
+        _ => (rotated, scan_m.positions().to_vec()),
+    };
+    let shift = to.iter().copied().sum::<Vec3>() / to.len() as f32
+        - from.iter().copied().sum::<Vec3>() / from.len() as f32;
+    init.translation = vec![shift.x as f64, shift.y as f64, shift.z as f64];
+
+    // Scaled parameter vector x: [β | ψ | θ / 0.1 | t / 0.01].
+    let (ns, ne, np) = (dims.shape, dims.expression, 3 * dims.joints);
+    let width = ns + ne + np + 3;
+    let mut x0 = Vec::with_capacity(width);
+    x0.extend_from_slice(&init.shape);
+    x0.extend_from_slice(&init.expression);
+    x0.extend(init.pose.iter().map(|v| v / POSE_UNIT));
+    x0.extend(init.translation.iter().map(|v| v / TRANSLATION_UNIT));
+    let mut mask = vec![1.0; ns + ne];
+    for j in 0..dims.joints {
+        let on = if config.joints.contains(&j) { 1.0 } else { 0.0 };
+        mask.extend([on; 3]);
+    }
+    mask.extend([1.0; 3]);
+    let mask_t = floats_to_tensor(mask, [1, width], &device, dtype);
+    let unit: Vec<f64> = (0..width)
+        .map(|i| match i {
+            i if i < ns + ne => 1.0,
+            i if i < ns + ne + np => POSE_UNIT,
+            _ => TRANSLATION_UNIT,
+        })
+        .collect();
+    let unit_t = floats_to_tensor(unit, [1, width], &device, dtype);
+    let jaw_cols: Vec<f64> = (0..width)
+        .map(|i| {
+            if dims.joints >= 3 && (ns + ne + 6..ns + ne + 9).contains(&i) {
+                1.0
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let jaw_t = floats_to_tensor(jaw_cols, [1, width], &device, dtype);
+    let prior_w: Vec<f64> = (0..width)
+        .map(|i| match i {
+            i if i < ns => config.shape_prior,
+            i if i < ns + ne => config.expression_prior,
+            _ => 0.0,
+        })
+        .collect();
+    let prior_t = floats_to_tensor(prior_w, [1, width], &device, dtype);
+    let lmk_target = target
+        .as_ref()
+        .map(|t| points_to_tensor(t, &device, dtype).reshape([1, t.len(), 3]));
+
+    // Surface terms: fixed scan surface (or points), sampled scan points.
+    let fixed = if scan_m.num_faces() > 0 {
+        Some(FixedSurface::new(&scan_m)?)
+    } else {
+        None
+    };
+    let point_index = if fixed.is_none() {
+        Some(PointIndex::build(scan_m.positions())?)
+    } else {
+        None
+    };
+    let mut order: Vec<usize> = (0..scan_m.num_vertices()).collect();
+    order.shuffle(&mut StdRng::seed_from_u64(config.seed));
+    order.truncate(config.max_scan_samples.max(1));
+    let samples: Vec<Vec3> = order.iter().map(|&i| scan_m.positions()[i]).collect();
+    let moving = MovingSurface::new(&model.template().mesh, &device)?;
+    let c2 = (config.robust_scale * 1e3).powi(2);
+    let gm = |d2_m2: Tensor<1>| -> Tensor<1> {
+        let d2 = d2_m2.mul_scalar(1e6);
+        (d2.clone().mul_scalar(c2) / d2.add_scalar(c2)).mean()
+    };
+
+    let adam = AdamConfig::new().with_epsilon(1e-8).build();
+    let mut state = None;
+    let mut x = floats_to_tensor(x0, [1, width], &device, dtype);
+    let total_iters = config.landmark_iterations + config.surface_iterations;
+    let mut history = Vec::with_capacity(total_iters);
+    let nv = model.template().mesh.num_vertices();
+    for iteration in 0..total_iters {
+        let surface_phase = iteration >= config.landmark_iterations;
+        let xg = x.clone().require_grad();
+        let p = xg.clone() * unit_t.clone();
+        let params = HeadParams {
+            shape: p.clone().narrow(1, 0, ns),
+            expression: p.clone().narrow(1, ns, ne),
+            pose: p.clone().narrow(1, ns + ne, np),
+            translation: p.clone().narrow(1, ns + ne + np, 3),
+        };
+        let verts = model.vertices(&params)?; // [1, V, 3]
+        let mut terms: Vec<(usize, Tensor<1>)> = Vec::new();
+        if let Some(t) = &lmk_target {
+            let l = model.landmarks(&params)?;
+            let d = (l - t.clone())
+                .powi_scalar(2)
+                .sum_dim(2)
+                .mean()
+                .reshape([1]);
+            let w = if surface_phase {
+                config.surface_landmark_weight
+            } else {
+                config.landmark_weight
+            };
+            terms.push((0, d.mul_scalar(1e6 * w)));
+        }
+        if surface_phase || lmk_target.is_none() {
+            let v2 = verts.clone().reshape([nv, 3]);
+            let s2m = moving.distances(&samples, &v2, None, Reduction::None)?;
+            terms.push((1, gm(s2m.distance).mul_scalar(config.scan_to_model_weight)));
+            let m2s = match (&fixed, &point_index) {
+                (Some(f), _) => f.distances(&v2, None, Reduction::None)?.distance,
+                (None, Some(index)) => {
+                    let q = hc_geom::tensor::tensor_to_points(v2.clone().detach())?;
+                    let nn: Vec<Vec3> = q
+                        .iter()
+                        .map(|p| scan_m.positions()[index.nearest(*p).index as usize])
+                        .collect();
+                    let c = points_to_tensor(&nn, &device, dtype);
+                    hc_geom::loss::point_to_fixed_surface_distance(&v2, &c, None, Reduction::None)?
+                }
+                _ => unreachable!("one of the scan indices exists"),
+            };
+            terms.push((2, gm(m2s).mul_scalar(config.model_to_scan_weight)));
+        }
+        let prior = (xg.clone().powi_scalar(2) * prior_t.clone()).sum()
+            + (p.clone().powi_scalar(2) * jaw_t.clone())
+                .sum()
+                .mul_scalar(config.jaw_prior * 1e2);
+        terms.push((3, prior));
+        let mut values = [0.0f64; 4];
+        for (k, t) in &terms {
+            values[*k] = tensor_to_f64(t.clone().detach())?[0];
+        }
+        let record = FitRecord {
+            iteration,
+            total: values.iter().sum(),
+            landmarks: values[0],
+            scan_to_model: values[1],
+            model_to_scan: values[2],
+            prior: values[3],
+        };
+        if !record.total.is_finite() {
+            return Err(OptimError::Geom(GeomError::InvalidArgument(format!(
+                "fit loss became non-finite at iteration {iteration} ({record:?})"
+            ))));
+        }
+        let total = terms
+            .into_iter()
+            .map(|(_, t)| t)
+            .reduce(|a, b| a + b)
+            .ok_or_else(|| OptimError::InvalidArgument("no loss terms".into()))?;
+        let grads = total.backward();
+        let grad = xg
+            .grad(&grads)
+            .ok_or_else(|| OptimError::InvalidArgument("parameters received no gradient".into()))?
+            * mask_t.clone().inner();
+        let lr = if iteration + total_iters / 5 >= total_iters {
+            0.3 * config.learning_rate
+        } else {
+            config.learning_rate
+        };
+        let (next, next_state) = adam.step(lr, xg.inner(), grad, state);
+        x = next.autodiff();
+        state = next_state;
+        history.push(record);
+        progress(&record);
+    }
+    let p = (x * unit_t).detach();
+    let params = HeadParams {
+        shape: p.clone().narrow(1, 0, ns),
+        expression: p.clone().narrow(1, ns, ne),
+        pose: p.clone().narrow(1, ns + ne, np),
+        translation: p.clone().narrow(1, ns + ne + np, 3),
+    };
+    let fitted = points(model.vertices(&params)?.reshape([nv, 3]))?;
+    let mesh = model
+        .template()
+        .mesh
+        .with_positions(fitted.iter().map(|p| *p * scale).collect())?;
+    Ok(HeadFit {
+        params: ParamValues::from_params(&params)?,
+        similarity,
+        scale,
+        mesh,
+        history,
+    })
+}
+
+/// `[1, N, 3]` or `[N, 3]`-shaped float tensor → points.
+fn points<const D: usize>(t: Tensor<D>) -> Result<Vec<Vec3>> {
+    let v = tensor_to_f64(t)?;
+    Ok(v.chunks_exact(3)
+        .map(|c| Vec3::new(c[0] as f32, c[1] as f32, c[2] as f32))
+        .collect())
+}

@@ -1,0 +1,385 @@
+//! Synthetic scans with known ground truth.
+//!
+//! A sample is: head-model parameters (identity, expression, pose, translation) → the
+//! coarse head → Butterfly-subdivided dense head → plus a known displacement field (hair,
+//! beard, fine detail; [`displacement`]) along its normals → scanned by a virtual
+//! multi-view depth scanner ([`scanner`]: a different triangulation, depth noise, holes,
+//! outliers). Everything that produced the scan is kept beside it: parameters, the dense
+//! displaced surface, the displacement field, every scan vertex's noise-free position and
+//! outlier flag, and the landmarks a detector would report (with noise).
+
+pub mod displacement;
+pub mod scanner;
+
+use std::path::Path;
+
+use burn::tensor::{Device, Tensor};
+use glam::Vec3;
+use hc_geom::io::{PlyEncoding, write_atomic, write_npy, write_ply, write_png};
+use hc_geom::mesh::per_vertex_normals;
+use hc_geom::render::{OrthoView, render_shaded_views};
+use hc_geom::subdiv::{Subdivision, butterfly_uniform};
+use hc_geom::tensor::tensor_to_f64;
+use hc_geom::{GeomError, TriMesh};
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+use serde::{Deserialize, Serialize};
+
+pub use displacement::{DetailSpec, HairStyle, displacement_heights};
+pub use scanner::{Scan, ScannerConfig, scan_surface};
+
+use crate::error::{OptimError, Result};
+use crate::head::{HeadModel, HeadParams, ParamDims};
+
+/// Head-model parameters as plain vectors (one head).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ParamValues {
+    pub shape: Vec<f64>,
+    pub expression: Vec<f64>,
+    pub pose: Vec<f64>,
+    pub translation: Vec<f64>,
+}
+
+impl ParamValues {
+    /// All zeros for a model of `dims`.
+    pub fn zeros(dims: ParamDims) -> Self {
+        ParamValues {
+            shape: vec![0.0; dims.shape],
+            expression: vec![0.0; dims.expression],
+            pose: vec![0.0; 3 * dims.joints],
+            translation: vec![0.0; 3],
+        }
+    }
+
+    /// As batch-1 tensors on `device` (its default float dtype).
+    pub fn to_params(&self, device: &Device) -> HeadParams {
+        let dtype = hc_geom::backend::default_float_dtype(device);
+        let t =
+            |v: &[f64]| hc_geom::tensor::floats_to_tensor(v.to_vec(), [1, v.len()], device, dtype);
+        HeadParams {
+            shape: t(&self.shape),
+            expression: t(&self.expression),
+            pose: t(&self.pose),
+            translation: t(&self.translation),
+        }
+    }
+
+    /// Read back batch row 0 of `params`.
+    pub fn from_params(params: &HeadParams) -> Result<Self> {
+        let row = |t: &Tensor<2>| -> Result<Vec<f64>> {
+            let w = t.dims()[1];
+            Ok(tensor_to_f64(t.clone().narrow(0, 0, 1))?[..w].to_vec())
+        };
+        Ok(ParamValues {
+            shape: row(&params.shape)?,
+            expression: row(&params.expression)?,
+            pose: row(&params.pose)?,
+            translation: row(&params.translation)?,
+        })
+    }
+}
+
+/// One subject × expression to synthesise.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SubjectSpec {
+    pub params: ParamValues,
+    pub detail: DetailSpec,
+}
+
+fn gauss(rng: &mut StdRng) -> f64 {
+    let u1: f64 = rng.random_range(f64::MIN_POSITIVE..1.0);
+    let u2: f64 = rng.random();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+/// Random identity β ~ N(0, 0.8²) (clamped to ±2), seeded.
+pub fn random_identity(dims: ParamDims, seed: u64) -> Vec<f64> {
+    let mut rng = StdRng::seed_from_u64(seed);
+    (0..dims.shape)
+        .map(|_| (0.8 * gauss(&mut rng)).clamp(-2.0, 2.0))
+        .collect()
+}
+
+/// Random expression parameters for a model of `dims`: ψ ~ N(0, 0.6²) (clamped to ±2), a
+/// jaw opening in [0, 0.2] rad, a small head rotation (≤ ~6°) and translation (≤ 1 cm).
+/// Joint order as FLAME: global, neck, jaw, eyes (a one-joint model gets only the global
+/// rotation).
+pub fn random_expression(
+    dims: ParamDims,
+    seed: u64,
+    neutral: bool,
+) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let mut rng = StdRng::seed_from_u64(seed);
+    let mut pose = vec![0.0; 3 * dims.joints];
+    for p in pose.iter_mut().take(3) {
+        *p = 0.1 * rng.random_range(-1.0..1.0);
+    }
+    let translation = (0..3).map(|_| rng.random_range(-0.01..0.01)).collect();
+    if neutral {
+        return (vec![0.0; dims.expression], pose, translation);
+    }
+    if dims.joints >= 3 {
+        pose[6] = rng.random_range(0.0..0.2);
+    }
+    let psi = (0..dims.expression)
+        .map(|_| (0.6 * gauss(&mut rng)).clamp(-2.0, 2.0))
+        .collect();
+    (psi, pose, translation)
+}
+
+/// Settings of [`Synthesizer`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SynthConfig {
+    /// Butterfly levels from the coarse head to the dense ground truth (uniform).
+    pub dense_levels: u32,
+    pub scanner: ScannerConfig,
+    /// Standard deviation of the reported landmarks' error (a detector's), metres.
+    pub landmark_noise: f32,
+}
+
+impl Default for SynthConfig {
+    fn default() -> Self {
+        SynthConfig {
+            dense_levels: 2,
+            scanner: ScannerConfig::default(),
+            landmark_noise: 0.001,
+        }
+    }
+}
+
+/// A synthetic scan and everything that produced it.
+#[derive(Clone, Debug)]
+pub struct SyntheticScan {
+    pub spec: SubjectSpec,
+    /// The posed coarse head (what a FLAME fit should find).
+    pub coarse: TriMesh,
+    /// The posed dense head before displacement.
+    pub dense: TriMesh,
+    /// The scanned surface: `dense` + `displacement`.
+    pub displaced: TriMesh,
+    /// `[V_dense]` vector displacements (height × normal).
+    pub displacement: Vec<Vec3>,
+    pub scan: Scan,
+    /// `[L]` landmarks on the coarse head, and as reported (with detector noise).
+    pub landmarks_true: Vec<Vec3>,
+    pub landmarks: Vec<Vec3>,
+}
+
+/// Makes synthetic scans from one head model: the dense topology and the rest-space
+/// displacement coordinates are computed once.
+pub struct Synthesizer<'a, M: HeadModel> {
+    model: &'a M,
+    device: Device,
+    subdivision: Subdivision,
+    config: SynthConfig,
+}
+
+impl<'a, M: HeadModel> Synthesizer<'a, M> {
+    /// Prepare for `model` evaluated on `device` (a plain CPU device is enough).
+    pub fn new(model: &'a M, device: &Device, config: SynthConfig) -> Result<Self> {
+        if config.dense_levels > 3 {
+            return Err(OptimError::InvalidArgument(format!(
+                "dense levels must be 0..=3, got {}",
+                config.dense_levels
+            )));
+        }
+        if !(config.landmark_noise.is_finite() && config.landmark_noise >= 0.0) {
+            return Err(OptimError::InvalidArgument(
+                "landmark noise must be ≥ 0".into(),
+            ));
+        }
+        let subdivision = butterfly_uniform(&model.template().mesh, config.dense_levels)?;
+        Ok(Synthesizer {
+            model,
+            device: device.clone(),
+            subdivision,
+            config,
+        })
+    }
+
+    /// The dense template (zero parameters).
+    pub fn dense_template(&self) -> &TriMesh {
+        &self.subdivision.mesh
+    }
+
+    /// Synthesise one scan; `seed` drives the scanner and the landmark noise.
+    pub fn synthesize(&self, spec: &SubjectSpec, seed: u64) -> Result<SyntheticScan> {
+        let params = spec.params.to_params(&self.device);
+        let coarse_v = tensor_to_f64(self.model.vertices(&params)?)?;
+        let coarse_pts: Vec<Vec3> = coarse_v
+            .chunks_exact(3)
+            .map(|c| Vec3::new(c[0] as f32, c[1] as f32, c[2] as f32))
+            .collect();
+        let coarse = self
+            .model
+            .template()
+            .mesh
+            .with_positions(coarse_pts.clone())?;
+        let dense = self
+            .subdivision
+            .mesh
+            .with_positions(self.subdivision.operator.apply(&coarse_pts)?)?;
+        let heights = displacement_heights(self.subdivision.mesh.positions(), &spec.detail);
+        let normals = per_vertex_normals(&dense);
+        let displacement: Vec<Vec3> = heights.iter().zip(&normals).map(|(h, n)| *n * *h).collect();
+        let displaced = dense.with_positions(
+            dense
+                .positions()
+                .iter()
+                .zip(&displacement)
+                .map(|(p, d)| *p + *d)
+                .collect(),
+        )?;
+        let scanner = ScannerConfig {
+            seed,
+            ..self.config.scanner.clone()
+        };
+        let scan = scan_surface(&displaced, &scanner)?;
+        let landmarks_true = match self.model.landmark_embedding() {
+            Some(_) => tensor_to_f64(self.model.landmarks(&params)?)?
+                .chunks_exact(3)
+                .map(|c| Vec3::new(c[0] as f32, c[1] as f32, c[2] as f32))
+                .collect(),
+            None => Vec::new(),
+        };
+        let mut rng = StdRng::seed_from_u64(seed ^ 0x1A4D_3A4B);
+        let s = self.config.landmark_noise as f64;
+        let landmarks = landmarks_true
+            .iter()
+            .map(|p: &Vec3| {
+                *p + Vec3::new(
+                    (s * gauss(&mut rng)) as f32,
+                    (s * gauss(&mut rng)) as f32,
+                    (s * gauss(&mut rng)) as f32,
+                )
+            })
+            .collect();
+        Ok(SyntheticScan {
+            spec: spec.clone(),
+            coarse,
+            dense,
+            displaced,
+            displacement,
+            scan,
+            landmarks_true,
+            landmarks,
+        })
+    }
+}
+
+/// What `ground_truth.json` holds.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct GroundTruthRecord {
+    pub subject: String,
+    pub expression: String,
+    pub spec: SubjectSpec,
+    pub scanner: ScannerConfig,
+    pub landmark_noise: f32,
+    pub dense_levels: u32,
+    pub scan_vertices: usize,
+    pub scan_faces: usize,
+    pub scan_outliers: usize,
+    pub dense_vertices: usize,
+    pub max_displacement_m: f32,
+    /// The files beside it.
+    pub files: Vec<String>,
+}
+
+fn points_array(p: &[Vec3]) -> Result<ndarray::ArrayD<f32>> {
+    ndarray::ArrayD::from_shape_vec(
+        vec![p.len(), 3],
+        p.iter().flat_map(|v| v.to_array()).collect(),
+    )
+    .map_err(|e| OptimError::InvalidArgument(format!("array shape: {e}")))
+}
+
+impl SyntheticScan {
+    /// Write the sample into `dir` in the NPHM layout's leaf folder: `scan.ply`,
+    /// `flame.ply` (the ground-truth coarse head), `gt_dense.ply` (the displaced dense
+    /// surface), `gt_displacement.npy` `[V_dense, 3]`, `scan_clean.npy` `[V_scan, 3]`,
+    /// `scan_outlier.npy` `[V_scan]` (u8), `landmarks.npy` `[L, 3]` (reported, noisy),
+    /// `landmarks_true.npy`, `ground_truth.json` and `preview.png` (front and side views
+    /// of the scan). Every file is written atomically.
+    pub fn write(
+        &self,
+        dir: &Path,
+        subject: &str,
+        expression: &str,
+        config: &SynthConfig,
+    ) -> Result<()> {
+        std::fs::create_dir_all(dir).map_err(|e| GeomError::io(dir, e))?;
+        write_ply(
+            dir.join("scan.ply"),
+            &self.scan.mesh,
+            PlyEncoding::BinaryLittleEndian,
+        )?;
+        write_ply(
+            dir.join("flame.ply"),
+            &self.coarse,
+            PlyEncoding::BinaryLittleEndian,
+        )?;
+        write_ply(
+            dir.join("gt_dense.ply"),
+            &self.displaced,
+            PlyEncoding::BinaryLittleEndian,
+        )?;
+        write_npy(
+            dir.join("gt_displacement.npy"),
+            &points_array(&self.displacement)?,
+        )?;
+        write_npy(dir.join("scan_clean.npy"), &points_array(&self.scan.clean)?)?;
+        let flags = ndarray::ArrayD::from_shape_vec(
+            vec![self.scan.outlier.len()],
+            self.scan.outlier.iter().map(|&o| u8::from(o)).collect(),
+        )
+        .map_err(|e| OptimError::InvalidArgument(format!("array shape: {e}")))?;
+        write_npy(dir.join("scan_outlier.npy"), &flags)?;
+        write_npy(dir.join("landmarks.npy"), &points_array(&self.landmarks)?)?;
+        write_npy(
+            dir.join("landmarks_true.npy"),
+            &points_array(&self.landmarks_true)?,
+        )?;
+        let preview = render_shaded_views(
+            &self.scan.mesh,
+            &[
+                OrthoView::looking(-Vec3::Z, 256),
+                OrthoView::looking(-Vec3::X, 256),
+            ],
+        )?;
+        write_png(dir.join("preview.png"), &preview)?;
+        let record = GroundTruthRecord {
+            subject: subject.to_string(),
+            expression: expression.to_string(),
+            spec: self.spec.clone(),
+            scanner: config.scanner.clone(),
+            landmark_noise: config.landmark_noise,
+            dense_levels: config.dense_levels,
+            scan_vertices: self.scan.mesh.num_vertices(),
+            scan_faces: self.scan.mesh.num_faces(),
+            scan_outliers: self.scan.outlier.iter().filter(|&&o| o).count(),
+            dense_vertices: self.dense.num_vertices(),
+            max_displacement_m: self
+                .displacement
+                .iter()
+                .map(|d| d.length())
+                .fold(0.0, f32::max),
+            files: [
+                "scan.ply",
+                "flame.ply",
+                "gt_dense.ply",
+                "gt_displacement.npy",
+                "scan_clean.npy",
+                "scan_outlier.npy",
+                "landmarks.npy",
+                "landmarks_true.npy",
+                "preview.png",
+            ]
+            .map(String::from)
+            .to_vec(),
+        };
+        let json = serde_json::to_string_pretty(&record)
+            .map_err(|e| OptimError::InvalidArgument(format!("ground truth record: {e}")))?;
+        write_atomic(dir.join("ground_truth.json"), json.as_bytes())?;
+        Ok(())
+    }
+}
