@@ -1,8 +1,10 @@
 //! Argument parsing and dispatch. Every command exits non-zero with a one-line reason on bad
 //! input (never a panic), and `--json` prints a machine-readable summary on stdout.
 
+mod fit;
 mod mesh;
 mod output;
+mod synth;
 
 use clap::{Parser, Subcommand};
 
@@ -23,6 +25,10 @@ pub enum Command {
     /// Inspect and process triangle meshes.
     #[command(subcommand)]
     Mesh(mesh::MeshCommand),
+    /// Write a synthetic dataset (NPHM layout) of procedural heads with known ground truth.
+    Synth(synth::SynthArgs),
+    /// Fit the procedural head model to a scan (landmark similarity, then Adam).
+    Fit(fit::FitArgs),
 }
 
 /// Run a parsed command line.
@@ -30,5 +36,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Demo(args) => crate::demo::run(&args),
         Command::Mesh(cmd) => mesh::run(cmd),
+        Command::Synth(args) => synth::run(&args),
+        Command::Fit(args) => fit::run(&args),
     }
 }

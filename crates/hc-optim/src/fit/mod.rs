@@ -22,6 +22,9 @@
 //! vertex to the fixed scan surface (`hc_geom::loss::FixedSurface`), or to the nearest
 //! scan point when the scan has no faces. The Geman–McClure kernel caps the influence of
 //! hair, holes and outliers: a residual far beyond `c` contributes ≈ c² and no gradient.
+//! Thick hair is within reach of the kernel, so for scans with hair the surface terms
+//! can be restricted to model regions (`surface_regions`, e.g. the face): a scan sample
+//! counts when its closest model face touches them.
 //! Parameters are optimised in scaled units (β, ψ: 1; pose: 0.1 rad; translation: 1 cm)
 //! so one Adam learning rate fits all.
 
@@ -66,6 +69,9 @@ pub struct FitConfig {
     pub joints: Vec<usize>,
     /// Estimate a scale from the landmarks (scans not in metres, e.g. NPHM's 4×).
     pub estimate_scale: bool,
+    /// Model regions the surface terms see (e.g. `["face"]` for scans with hair: hair,
+    /// beards and hats lie outside a bald head model); empty: the whole model.
+    pub surface_regions: Vec<String>,
     /// Scan samples used by the scan → model term.
     pub max_scan_samples: usize,
     pub seed: u64,
@@ -87,6 +93,7 @@ impl Default for FitConfig {
             jaw_prior: 0.01,
             joints: vec![0, 2],
             estimate_scale: false,
+            surface_regions: Vec::new(),
             max_scan_samples: 8000,
             seed: 0,
         }
@@ -264,9 +271,35 @@ pub fn fit_head(
     let samples: Vec<Vec3> = order.iter().map(|&i| scan_m.positions()[i]).collect();
     let moving = MovingSurface::new(&model.template().mesh, &device)?;
     let c2 = (config.robust_scale * 1e3).powi(2);
-    let gm = |d2_m2: Tensor<1>| -> Tensor<1> {
+    // Which model vertices the surface terms see (all, or the configured regions).
+    let region_mask: Option<Vec<bool>> = if config.surface_regions.is_empty() {
+        None
+    } else {
+        let names: Vec<&str> = config.surface_regions.iter().map(String::as_str).collect();
+        Some(
+            model
+                .template()
+                .regions
+                .mask(&names, model.template().mesh.num_vertices())?,
+        )
+    };
+    let vertex_weights = region_mask.as_ref().map(|m| {
+        floats_to_tensor(
+            m.iter().map(|&b| f64::from(u8::from(b))).collect(),
+            [m.len()],
+            &device,
+            dtype,
+        )
+    });
+    let template_faces = model.template().mesh.faces().to_vec();
+    // Weighted mean of the Geman–McClure kernel of squared distances (m²).
+    let gm = |d2_m2: Tensor<1>, w: Option<Tensor<1>>| -> Tensor<1> {
         let d2 = d2_m2.mul_scalar(1e6);
-        (d2.clone().mul_scalar(c2) / d2.add_scalar(c2)).mean()
+        let rho = d2.clone().mul_scalar(c2) / d2.add_scalar(c2);
+        match w {
+            None => rho.mean(),
+            Some(w) => (rho * w.clone()).sum() / w.sum().clamp_min(1.0),
+        }
     };
 
     let adam = AdamConfig::new().with_epsilon(1e-8).build();
@@ -304,7 +337,22 @@ pub fn fit_head(
         if surface_phase || lmk_target.is_none() {
             let v2 = verts.clone().reshape([nv, 3]);
             let s2m = moving.distances(&samples, &v2, None, Reduction::None)?;
-            terms.push((1, gm(s2m.distance).mul_scalar(config.scan_to_model_weight)));
+            // A scan sample counts when its closest model face touches the regions.
+            let sample_weights = region_mask.as_ref().map(|m| {
+                let w = s2m
+                    .faces
+                    .iter()
+                    .map(|&f| {
+                        let on = template_faces[f as usize].iter().any(|&v| m[v as usize]);
+                        f64::from(u8::from(on))
+                    })
+                    .collect();
+                floats_to_tensor(w, [s2m.faces.len()], &device, dtype)
+            });
+            terms.push((
+                1,
+                gm(s2m.distance, sample_weights).mul_scalar(config.scan_to_model_weight),
+            ));
             let m2s = match (&fixed, &point_index) {
                 (Some(f), _) => f.distances(&v2, None, Reduction::None)?.distance,
                 (None, Some(index)) => {
@@ -318,7 +366,10 @@ pub fn fit_head(
                 }
                 _ => unreachable!("one of the scan indices exists"),
             };
-            terms.push((2, gm(m2s).mul_scalar(config.model_to_scan_weight)));
+            terms.push((
+                2,
+                gm(m2s, vertex_weights.clone()).mul_scalar(config.model_to_scan_weight),
+            ));
         }
         let prior = (xg.clone().powi_scalar(2) * prior_t.clone()).sum()
             + (p.clone().powi_scalar(2) * jaw_t.clone())

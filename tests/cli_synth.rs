@@ -1,0 +1,214 @@
+//! End-to-end tests of `headcraft synth` and `headcraft fit`: a tiny dataset in the NPHM
+//! layout, a fit on one of its scans, and bad input (missing scan, corrupt PLY, bad
+//! arguments) failing cleanly with one line, a non-zero exit and no output left behind.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn headcraft(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_headcraft"))
+        .args(args)
+        .output()
+        .expect("the headcraft binary runs")
+}
+
+fn assert_clean_failure(out: &Output, must_name: &str) {
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "must fail: {stderr}");
+    assert_ne!(out.status.code(), Some(101), "panicked: {stderr}");
+    assert_eq!(
+        stderr.trim().lines().count(),
+        1,
+        "one-line reason expected: {stderr}"
+    );
+    assert!(
+        stderr.contains(must_name),
+        "message must name {must_name}: {stderr}"
+    );
+}
+
+fn synth_tiny(out: &Path) -> Output {
+    headcraft(&[
+        "synth",
+        "--count",
+        "1",
+        "--expressions",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+        "--seed",
+        "3",
+        "--pixel-mm",
+        "4",
+        "--dense-levels",
+        "1",
+        "--coarse",
+        "--json",
+    ])
+}
+
+#[test]
+fn synth_writes_an_nphm_layout_dataset_and_fit_fits_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let ds = dir.path().join("ds");
+    let out = synth_tiny(&ds);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(summary["scans"], 2);
+    assert!(ds.join("dataset.json").is_file());
+    for expr in ["neutral", "expression_01"] {
+        let leaf = ds.join("subject_000").join(expr);
+        for f in [
+            "scan.ply",
+            "flame.ply",
+            "gt_dense.ply",
+            "gt_displacement.npy",
+            "scan_clean.npy",
+            "scan_outlier.npy",
+            "landmarks.npy",
+            "landmarks_true.npy",
+            "ground_truth.json",
+            "preview.png",
+        ] {
+            assert!(leaf.join(f).is_file(), "missing {}", leaf.join(f).display());
+        }
+        let scan = hc_geom::io::read_ply(leaf.join("scan.ply")).unwrap();
+        let flame = hc_geom::io::read_ply(leaf.join("flame.ply")).unwrap();
+        assert_eq!(flame.num_vertices(), 1094);
+        assert!(scan.num_vertices() > 2000 && scan.num_vertices() != flame.num_vertices());
+        let png = hc_geom::io::read_png(leaf.join("preview.png")).unwrap();
+        assert_eq!((png.width, png.height), (512, 256));
+    }
+    // No staging folder is left next to the dataset.
+    let names: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names, vec!["ds".to_string()]);
+    // The same seed gives the same dataset.
+    let again = dir.path().join("again");
+    assert!(synth_tiny(&again).status.success());
+    let a = std::fs::read(ds.join("subject_000/expression_01/scan.ply")).unwrap();
+    let b = std::fs::read(again.join("subject_000/expression_01/scan.ply")).unwrap();
+    assert_eq!(a, b, "synth is deterministic");
+
+    let fit_dir = dir.path().join("fit");
+    let scan = ds.join("subject_000/expression_01/scan.ply");
+    let out = headcraft(&[
+        "fit",
+        "--scan",
+        scan.to_str().unwrap(),
+        "--out",
+        fit_dir.to_str().unwrap(),
+        "--coarse",
+        "--landmark-iterations",
+        "30",
+        "--iterations",
+        "40",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(s["used_landmarks"], true);
+    assert!(
+        s["ground_truth_errors"]["translation_mm"].as_f64().unwrap() < 5.0,
+        "{s}"
+    );
+    for f in ["flame.ply", "fit.json", "loss.csv", "preview.png"] {
+        assert!(fit_dir.join(f).is_file(), "missing {f}");
+    }
+    assert_eq!(
+        hc_geom::io::read_ply(fit_dir.join("flame.ply"))
+            .unwrap()
+            .num_vertices(),
+        1094
+    );
+}
+
+#[test]
+fn fit_fails_cleanly_on_a_missing_or_corrupt_scan() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_dir = dir.path().join("out");
+    let missing = dir.path().join("missing_scan.ply");
+    let out = headcraft(&[
+        "fit",
+        "--scan",
+        missing.to_str().unwrap(),
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert_clean_failure(&out, "missing_scan.ply");
+    assert!(!out_dir.exists(), "no output for a failed fit");
+
+    let corrupt = dir.path().join("corrupt_scan.ply");
+    std::fs::write(
+        &corrupt,
+        b"ply\nformat binary_little_endian 1.0\nelement vertex 100\nproperty float x\nproperty float y\nproperty float z\nend_header\n\x01\x02",
+    )
+    .unwrap();
+    let out = headcraft(&[
+        "fit",
+        "--scan",
+        corrupt.to_str().unwrap(),
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert_clean_failure(&out, "corrupt_scan.ply");
+    assert!(!out_dir.exists(), "no output for a failed fit");
+
+    // A bad landmark file is named too.
+    let good = dir.path().join("scan.ply");
+    hc_geom::io::write_ply(
+        &good,
+        &hc_geom::mesh::primitives::icosphere(2),
+        hc_geom::io::PlyEncoding::Ascii,
+    )
+    .unwrap();
+    let lmk = dir.path().join("bad_landmarks.npy");
+    std::fs::write(&lmk, b"not an npy file").unwrap();
+    let out = headcraft(&[
+        "fit",
+        "--scan",
+        good.to_str().unwrap(),
+        "--landmarks",
+        lmk.to_str().unwrap(),
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert_clean_failure(&out, "bad_landmarks.npy");
+    assert!(!out_dir.exists());
+}
+
+#[test]
+fn synth_rejects_bad_arguments_without_writing() {
+    let dir = tempfile::tempdir().unwrap();
+    let ds = dir.path().join("ds");
+    let out = headcraft(&["synth", "--count", "0", "--out", ds.to_str().unwrap()]);
+    assert_clean_failure(&out, "--count");
+    assert!(!ds.exists());
+    let out = headcraft(&[
+        "synth",
+        "--count",
+        "1",
+        "--pixel-mm",
+        "0",
+        "--out",
+        ds.to_str().unwrap(),
+    ]);
+    assert_clean_failure(&out, "--pixel-mm");
+    assert!(!ds.exists());
+    // A non-empty output folder is left alone.
+    std::fs::create_dir_all(&ds).unwrap();
+    std::fs::write(ds.join("keep.txt"), b"mine").unwrap();
+    let out = headcraft(&["synth", "--count", "1", "--out", ds.to_str().unwrap()]);
+    assert_clean_failure(&out, "not empty");
+    assert_eq!(std::fs::read(ds.join("keep.txt")).unwrap(), b"mine");
+}
