@@ -281,3 +281,75 @@ fn fit_rejects_mismatched_landmarks() {
     .to_string();
     assert!(e.contains("5 landmarks"), "{e}");
 }
+
+#[test]
+fn fit_on_flame_topology_with_a_synthetic_basis() {
+    let Some(dir) = hc_geom::testdata::flame_dir_or_skip(
+        env!("CARGO_MANIFEST_DIR"),
+        "fit_on_flame_topology_with_a_synthetic_basis",
+    ) else {
+        return;
+    };
+    let dev = device();
+    let mesh = hc_geom::io::read_obj(dir.join("flame_uv_mod.obj")).unwrap();
+    let model = ProceduralModel::on_template(
+        hc_optim::head::HeadTemplate {
+            mesh,
+            regions: Default::default(),
+        },
+        &hc_optim::head::SyntheticBasisConfig::default(),
+        &dev,
+    )
+    .unwrap();
+    let mut cfg = quick_config(0.0002);
+    cfg.dense_levels = 0;
+    let synth = Synthesizer::new(&model, &dev, cfg).unwrap();
+    let mut spec = subject(&model, 21, HairStyle::Bald, false);
+    spec.detail.beard = 0.0;
+    spec.detail.fine_detail = 0.0;
+    let s = synth.synthesize(&spec, 2).unwrap();
+    let fit_cfg = FitConfig {
+        landmark_iterations: 50,
+        max_scan_samples: 4000,
+        // FLAME has parts no scanner sees (eyeball backs, the mouth's inside): only the
+        // scan → model direction is meaningful for them.
+        model_to_scan_weight: 0.0,
+        surface_iterations: 150,
+        ..Default::default()
+    };
+    let fit = fit_head(
+        &model,
+        &s.scan.mesh,
+        Some(&s.landmarks),
+        &fit_cfg,
+        &dev,
+        |_| {},
+    )
+    .unwrap();
+    // Vertices a scanner saw (FLAME's eyeball backs and mouth inside are unobservable).
+    let seen = PointIndex::build(&s.scan.clean).unwrap();
+    let (mut n, mut sum) = (0usize, 0.0f64);
+    for (a, b) in fit.mesh.positions().iter().zip(s.coarse.positions()) {
+        if seen.nearest(*b).dist2 < 0.003f32.powi(2) {
+            sum += (*a - *b).length_squared() as f64;
+            n += 1;
+        }
+    }
+    let v_err = (sum / n.max(1) as f64).sqrt();
+    let rms = |a: &[f64], b: &[f64]| {
+        (a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>() / a.len() as f64).sqrt()
+    };
+    eprintln!(
+        "FLAME topology: scan {} vertices, loss {:.3} -> {:.3}; identity RMS error {:.3}, expression {:.3}, vertex RMS {:.3} mm over {} seen vertices",
+        s.scan.mesh.num_vertices(),
+        fit.history[0].total,
+        fit.history.last().unwrap().total,
+        rms(&fit.params.shape, &spec.params.shape),
+        rms(&fit.params.expression, &spec.params.expression),
+        v_err * 1e3,
+        n
+    );
+    assert!(v_err < 0.0006, "vertex RMS {v_err}");
+    let shape_err = rms(&fit.params.shape, &spec.params.shape);
+    assert!(shape_err < 0.1, "identity RMS error {shape_err}");
+}

@@ -82,7 +82,7 @@ impl Default for FitConfig {
         FitConfig {
             landmark_iterations: 100,
             surface_iterations: 200,
-            learning_rate: 0.03,
+            learning_rate: 0.1,
             landmark_weight: 1.0,
             surface_landmark_weight: 0.1,
             scan_to_model_weight: 1.0,

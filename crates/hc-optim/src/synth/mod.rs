@@ -170,7 +170,8 @@ pub struct SyntheticScan {
 pub struct Synthesizer<'a, M: HeadModel> {
     model: &'a M,
     device: Device,
-    subdivision: Subdivision,
+    /// `None` for `dense_levels = 0` (the coarse head is the dense one).
+    subdivision: Option<Subdivision>,
     config: SynthConfig,
 }
 
@@ -188,7 +189,10 @@ impl<'a, M: HeadModel> Synthesizer<'a, M> {
                 "landmark noise must be ≥ 0".into(),
             ));
         }
-        let subdivision = butterfly_uniform(&model.template().mesh, config.dense_levels)?;
+        let subdivision = match config.dense_levels {
+            0 => None,
+            levels => Some(butterfly_uniform(&model.template().mesh, levels)?),
+        };
         Ok(Synthesizer {
             model,
             device: device.clone(),
@@ -199,7 +203,9 @@ impl<'a, M: HeadModel> Synthesizer<'a, M> {
 
     /// The dense template (zero parameters).
     pub fn dense_template(&self) -> &TriMesh {
-        &self.subdivision.mesh
+        self.subdivision
+            .as_ref()
+            .map_or(&self.model.template().mesh, |s| &s.mesh)
     }
 
     /// Synthesise one scan; `seed` drives the scanner and the landmark noise.
@@ -215,11 +221,11 @@ impl<'a, M: HeadModel> Synthesizer<'a, M> {
             .template()
             .mesh
             .with_positions(coarse_pts.clone())?;
-        let dense = self
-            .subdivision
-            .mesh
-            .with_positions(self.subdivision.operator.apply(&coarse_pts)?)?;
-        let heights = displacement_heights(self.subdivision.mesh.positions(), &spec.detail);
+        let dense = match &self.subdivision {
+            Some(sub) => sub.mesh.with_positions(sub.operator.apply(&coarse_pts)?)?,
+            None => coarse.clone(),
+        };
+        let heights = displacement_heights(self.dense_template().positions(), &spec.detail);
         let normals = per_vertex_normals(&dense);
         let displacement: Vec<Vec3> = heights.iter().zip(&normals).map(|(h, n)| *n * *h).collect();
         let displaced = dense.with_positions(

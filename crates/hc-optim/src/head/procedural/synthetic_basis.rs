@@ -3,9 +3,10 @@
 //!
 //! Identity: three anisotropic scalings about the centroid (±3 % per unit along x, y, z),
 //! then smooth random fields — each a sum of six Gaussian radial basis functions,
-//! `Σ_m a_m exp(−‖p − c_m‖² / 2σ²)`, with centres at random vertices, σ = L/4 and vector
-//! amplitudes of about 1 % of the bounding-box diagonal L. Expression: localised fields
-//! (three RBFs with σ = L/12, amplitude ≈ 1.5 % of L). One joint: global rotation about
+//! `Σ_m a_m exp(−‖p − c_m‖² / 2σ²)`, with centres at random vertices, σ = L/8 (wider
+//! fields are nearly rigid motions, indistinguishable from the pose) and vector
+//! amplitudes of about 1.2 % of the bounding-box diagonal L. Expression: localised fields
+//! (three RBFs with σ = L/16, amplitude ≈ 1.5 % of L). One joint: global rotation about
 //! the centroid; landmarks on random faces. Seeded and deterministic.
 
 use glam::DVec3;
@@ -97,12 +98,12 @@ pub fn build(
                 d
             }));
         } else {
-            shape_basis.extend(rbf_field(&rest, &mut rng, 6, diag / 4.0, 0.01 * diag));
+            shape_basis.extend(rbf_field(&rest, &mut rng, 6, diag / 8.0, 0.012 * diag));
         }
     }
     let mut expression_basis = Vec::with_capacity(config.num_expression * 3 * nv);
     for _ in 0..config.num_expression {
-        expression_basis.extend(rbf_field(&rest, &mut rng, 3, diag / 12.0, 0.015 * diag));
+        expression_basis.extend(rbf_field(&rest, &mut rng, 3, diag / 16.0, 0.015 * diag));
     }
     let mut faces = Vec::with_capacity(config.num_landmarks);
     let mut bary = Vec::with_capacity(config.num_landmarks);
