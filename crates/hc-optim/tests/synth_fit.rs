@@ -353,3 +353,35 @@ fn fit_on_flame_topology_with_a_synthetic_basis() {
     let shape_err = rms(&fit.params.shape, &spec.params.shape);
     assert!(shape_err < 0.1, "identity RMS error {shape_err}");
 }
+
+#[test]
+fn fit_without_landmarks_and_on_a_point_cloud() {
+    let dev = device();
+    let model = ProceduralModel::new(ProceduralConfig::coarse(), &dev).unwrap();
+    let synth = Synthesizer::new(&model, &dev, quick_config(0.0002)).unwrap();
+    let mut spec = subject(&model, 7, HairStyle::Bald, true);
+    spec.detail.beard = 0.0;
+    spec.detail.fine_detail = 0.0;
+    let s = synth.synthesize(&spec, 4).unwrap();
+    let cloud = hc_geom::TriMesh::new(s.scan.mesh.positions().to_vec(), Vec::new(), None).unwrap();
+    for (name, scan) in [("mesh", &s.scan.mesh), ("point cloud", &cloud)] {
+        let cfg = FitConfig {
+            landmark_iterations: 0,
+            surface_iterations: 120,
+            max_scan_samples: 3000,
+            ..Default::default()
+        };
+        let fit = fit_head(&model, scan, None, &cfg, &dev, |_| {}).unwrap();
+        let v_err = (fit
+            .mesh
+            .positions()
+            .iter()
+            .zip(s.coarse.positions())
+            .map(|(a, b)| (*a - *b).length_squared() as f64)
+            .sum::<f64>()
+            / s.coarse.num_vertices() as f64)
+            .sqrt();
+        eprintln!("no landmarks, {name}: vertex RMS {:.3} mm", v_err * 1e3);
+        assert!(v_err < 0.002, "{name}: vertex RMS {v_err}");
+    }
+}

@@ -317,9 +317,3 @@ pub fn landmarks(mesh: &TriMesh, skin_faces: usize) -> Result<(Vec<u32>, Vec<[f6
     }
     Ok((faces, bary))
 }
-
-/// Face-gated kernel value (used by the synthetic displacements): how much of the frontal
-/// feature at `(x0, y0)` with half-widths `(sx, sy)` a local point has.
-pub fn frontal_kernel(p_local: DVec3, x0: f64, y0: f64, sx: f64, sy: f64) -> f64 {
-    kernel(q2(p_local.x, p_local.y, x0, y0, sx, sy)) * smoothstep(0.0, 0.04, p_local.z)
-}
