@@ -6,9 +6,7 @@ use hc_geom::mesh::VertexRegions;
 use hc_geom::spatial::MeshIndex;
 
 use super::mesh::Grid;
-use super::shape::{
-    EYE_X, EYE_Y, IdentityKnobs, OFFSET, Y_BOTTOM, kernel, q2, skin_rho, smoothstep,
-};
+use super::shape::{EYE_X, EYE_Y, IdentityKnobs, OFFSET, Y_BOTTOM, q2, skin_rho, smoothstep};
 use crate::error::{OptimError, Result};
 
 /// Height (local) below which skin is neck, at azimuth φ: under the chin at the front,
