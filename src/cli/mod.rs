@@ -4,6 +4,7 @@
 mod fit;
 mod mesh;
 mod output;
+mod register;
 mod synth;
 
 use clap::{Parser, Subcommand};
@@ -25,6 +26,8 @@ pub enum Command {
     /// Inspect and process triangle meshes.
     #[command(subcommand)]
     Mesh(mesh::MeshCommand),
+    /// Two-stage registration of displacements over an NPHM-layout dataset.
+    Register(register::RegisterArgs),
     /// Write a synthetic dataset (NPHM layout) of procedural heads with known ground truth.
     Synth(synth::SynthArgs),
     /// Fit the procedural head model to a scan (landmark similarity, then Adam).
@@ -36,6 +39,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Demo(args) => crate::demo::run(&args),
         Command::Mesh(cmd) => mesh::run(cmd),
+        Command::Register(args) => register::run(&args),
         Command::Synth(args) => synth::run(&args),
         Command::Fit(args) => fit::run(&args),
     }
