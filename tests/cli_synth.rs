@@ -59,7 +59,9 @@ fn synth_writes_an_nphm_layout_dataset_and_fit_fits_it() {
     );
     let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(summary["scans"], 2);
-    assert!(ds.join("dataset.json").is_file());
+    for f in ["dataset.json", "template.obj", "regions.json"] {
+        assert!(ds.join(f).is_file(), "missing {f}");
+    }
     for expr in ["neutral", "expression_01"] {
         let leaf = ds.join("subject_000").join(expr);
         for f in [
@@ -211,4 +213,34 @@ fn synth_rejects_bad_arguments_without_writing() {
     let out = headcraft(&["synth", "--count", "1", "--out", ds.to_str().unwrap()]);
     assert_clean_failure(&out, "not empty");
     assert_eq!(std::fs::read(ds.join("keep.txt")).unwrap(), b"mine");
+}
+
+#[test]
+fn a_synth_dataset_feeds_the_registration() {
+    let dir = tempfile::tempdir().unwrap();
+    let ds = dir.path().join("ds");
+    assert!(synth_tiny(&ds).status.success());
+    let reg = dir.path().join("reg");
+    let regions = ds.join("regions.json");
+    let out = headcraft(&[
+        "register",
+        "--data",
+        ds.to_str().unwrap(),
+        "--out",
+        reg.to_str().unwrap(),
+        "--input-scale",
+        "1",
+        "--regions",
+        regions.to_str().unwrap(),
+        "--stage1-iterations",
+        "5",
+        "--stage2-iterations",
+        "5",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }

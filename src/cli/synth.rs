@@ -19,7 +19,8 @@ pub struct SynthArgs {
     /// Number of subjects.
     #[arg(long)]
     pub count: usize,
-    /// Output folder (must not exist or be empty): `<out>/<subject>/<expression>/`.
+    /// Output folder (must not exist or be empty): `<out>/<subject>/<expression>/`, plus
+    /// `template.obj`, `regions.json` and `dataset.json` at its root.
     #[arg(long)]
     pub out: PathBuf,
     /// Seed of every random choice.
@@ -149,6 +150,13 @@ fn generate(args: &SynthArgs, root: &Path) -> anyhow::Result<SynthSummary> {
         ..Default::default()
     };
     let synth = Synthesizer::new(&model, &device, config.clone())?;
+    // The head's topology for later stages: the template with its UV layout, and its
+    // FLAME-named regions (`headcraft register --regions DIR/regions.json`).
+    hc_geom::io::write_obj(root.join("template.obj"), &model.template().mesh)?;
+    model
+        .template()
+        .regions
+        .save_json(root.join("regions.json"))?;
     let dims = model.dims();
     let total = args.count * args.expressions;
     let bar = ProgressBar::new(total as u64).with_style(
