@@ -252,7 +252,7 @@ fn identity_and_expression_vary_plausibly() {
         assert!((*a - *b).length() < 1e-6);
     }
     let mut rng = StdRng::seed_from_u64(4);
-    for trial in 0..3 {
+    for trial in 0..6 {
         let beta: Vec<f32> = (0..dims.shape).map(|_| gauss(&mut rng)).collect();
         let mut p = zero.clone();
         p.shape = Tensor::<1>::from_floats(beta.as_slice(), &dev).reshape([1, dims.shape]);
@@ -269,18 +269,10 @@ fn identity_and_expression_vary_plausibly() {
             rms * 1e3
         );
         assert!((0.001..0.015).contains(&rms), "RMS {rms}");
-        // A 1σ identity keeps the skin free of self-intersections (it stays a cylindrical
-        // graph). Eyeballs move rigidly with their sockets to first order only and may
-        // touch the lids, as FLAME's do.
+        // A 1σ identity stays free of self-intersections, eyeballs included (the skin
+        // stays a cylindrical graph; the eyeballs keep a 4 mm gap to their sockets).
         let mesh = model.template().mesh.with_positions(v).unwrap();
-        let skin_faces = 2 * 60 * 80;
-        let skin = TriMesh::new(
-            mesh.positions().to_vec(),
-            mesh.faces()[..skin_faces].to_vec(),
-            None,
-        )
-        .unwrap();
-        let pairs = self_intersections(&skin).unwrap();
+        let pairs = self_intersections(&mesh).unwrap();
         assert!(pairs.is_empty(), "trial {trial}: {pairs:?}");
     }
     let nv = rest.len();

@@ -70,12 +70,14 @@ fn objective(s: &Setup, p: &HeadParams) -> Tensor<1> {
 }
 
 /// ε = 1e-5: the objective is linear in β, ψ and t (no truncation error) and smooth in θ;
-/// a larger step keeps the rounding error of the central differences (~1e-16·|f|/ε) well
-/// below the small gradients of components that touch only a few vertices of this coarse
-/// mesh.
+/// a larger step lowers the rounding error of the central differences (~1e-16·|f|/ε).
+/// Gradient entries below 1e-3 (components whose random weights nearly cancel on this
+/// coarse mesh, |f| ≈ 1) are held to an absolute error of 1e-9 instead of a relative one:
+/// their central differences carry ~1e-10 of rounding.
 fn opts() -> GradCheckOptions {
     GradCheckOptions {
         eps: 1e-5,
+        rel_floor: 1e-3,
         ..Default::default()
     }
 }

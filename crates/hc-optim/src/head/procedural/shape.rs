@@ -29,7 +29,7 @@ pub const Y_BOTTOM: f64 = -0.2;
 /// Eyeball radius (metres).
 pub const EYEBALL_RADIUS: f64 = 0.011;
 /// Gap between the eyeball and the bottom of its socket.
-const EYEBALL_GAP: f64 = 0.0025;
+const EYEBALL_GAP: f64 = 0.004;
 /// Frontal x and height of the eye centres (local).
 pub const EYE_X: f64 = 0.032;
 pub const EYE_Y: f64 = 0.012;
