@@ -1,9 +1,11 @@
 //! Argument parsing and dispatch. Every command exits non-zero with a one-line reason on bad
 //! input (never a panic), and `--json` prints a machine-readable summary on stdout.
 
+mod fit;
 mod mesh;
 mod output;
 mod register;
+mod synth;
 mod uv;
 
 use clap::{Parser, Subcommand};
@@ -30,6 +32,10 @@ pub enum Command {
     /// UV maps: bake offset maps, sample them at a template's vertices, preview them.
     #[command(subcommand)]
     Uv(uv::UvCommand),
+    /// Write a synthetic dataset (NPHM layout) of procedural heads with known ground truth.
+    Synth(synth::SynthArgs),
+    /// Fit the procedural head model to a scan (landmark similarity, then Adam).
+    Fit(fit::FitArgs),
 }
 
 /// Run a parsed command line.
@@ -39,5 +45,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Mesh(cmd) => mesh::run(cmd),
         Command::Register(args) => register::run(&args),
         Command::Uv(cmd) => uv::run(cmd),
+        Command::Synth(args) => synth::run(&args),
+        Command::Fit(args) => fit::run(&args),
     }
 }
