@@ -226,3 +226,83 @@ fn walk(dir: &Path) -> Vec<std::path::PathBuf> {
     }
     out
 }
+
+/// The official route on the real FLAME topology: the stage masks are UV images in the
+/// standard layout, the offset map is baked in the custom layout. Skipped without
+/// `../shared/data/flame`.
+#[test]
+fn flame_uv_masks_freeze_the_face_and_the_map_is_baked_in_the_custom_layout() {
+    let Some(flame) =
+        hc_geom::testdata::flame_dir_or_skip(env!("CARGO_MANIFEST_DIR"), "flame_uv_masks")
+    else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let leaf = dir.path().join("data/s/e");
+    std::fs::create_dir_all(&leaf).unwrap();
+    // NPHM scale (4 × FLAME metres); the scan: the head with its scalp pushed out by 2 cm.
+    let head = hc_geom::io::read_mesh(flame.join("sample_flame.ply")).unwrap();
+    std::fs::copy(flame.join("sample_flame.ply"), leaf.join("flame.ply")).unwrap();
+    let regions =
+        VertexRegions::load_json(flame.join("flame_regions.json"), head.num_vertices()).unwrap();
+    let scalp = regions.mask(&["scalp"], head.num_vertices()).unwrap();
+    let normals = hc_geom::mesh::per_vertex_normals(&head);
+    let pushed: Vec<glam::Vec3> = head
+        .positions()
+        .iter()
+        .zip(&normals)
+        .zip(&scalp)
+        .map(|((p, n), s)| if *s { *p + *n * 0.02 } else { *p })
+        .collect();
+    let scan = hc_geom::subdiv::butterfly_uniform(&head.with_positions(pushed).unwrap(), 1)
+        .unwrap()
+        .mesh;
+    write_ply(
+        leaf.join("scan.ply"),
+        &scan,
+        PlyEncoding::BinaryLittleEndian,
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    let path = |f: &str| flame.join(f).to_string_lossy().into_owned();
+    let run = headcraft(&[
+        "register",
+        "--data",
+        dir.path().join("data").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--input-scale",
+        "4",
+        "--mask-layout",
+        &path("flame_triangle_uvs.npy"),
+        "--stage1-mask",
+        &path("flame_uv_mask_stage1_allowed_no_face.png"),
+        "--stage2-mask",
+        &path("flame_uv_mask_stage2_allowed_no_face.png"),
+        "--layout",
+        &path("flame_uv_mod.obj"),
+        "--map-resolution",
+        "256",
+        "--stage1-iterations",
+        "3",
+        "--stage2-iterations",
+        "2",
+        "--json",
+    ]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let s: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    let scan = &s["scans"][0];
+    let v = scan["dense_vertices"].as_u64().unwrap() as f64;
+    let free = &scan["free_vertices"];
+    let (f1, f2) = (free[0].as_f64().unwrap() / v, free[1].as_f64().unwrap() / v);
+    eprintln!("dense {v} vertices; free in stage 1 {f1:.3}, in stage 2 {f2:.3}");
+    // Stage 1 moves the hair region only; stage 2 all but ears, eyeballs, nostrils, mouth.
+    assert!((0.2..0.8).contains(&f1) && f2 > f1 && f2 < 1.0, "{f1} {f2}");
+    assert_eq!(scan["max_frozen_offset"].as_f64().unwrap(), 0.0);
+    let map = hc_geom::uv::read_map_npy(out.join("s/e/offset_map.npy")).unwrap();
+    assert_eq!(map.shape(), [3, 256, 256]);
+}

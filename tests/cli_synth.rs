@@ -232,6 +232,10 @@ fn a_synth_dataset_feeds_the_registration() {
         "1",
         "--regions",
         regions.to_str().unwrap(),
+        "--layout",
+        ds.join("template.obj").to_str().unwrap(),
+        "--map-resolution",
+        "128",
         "--stage1-iterations",
         "5",
         "--stage2-iterations",
@@ -243,4 +247,29 @@ fn a_synth_dataset_feeds_the_registration() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+    // Every per-scan output, the UV offset map and its 6-channel training sample included.
+    let s: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let scan = &s["scans"][0];
+    let leaf = reg
+        .join(scan["subject"].as_str().unwrap())
+        .join(scan["expression"].as_str().unwrap());
+    use headcraft::pipeline::register::{MAP_OUTPUTS, SCAN_OUTPUTS};
+    for f in SCAN_OUTPUTS.iter().chain(MAP_OUTPUTS) {
+        assert!(leaf.join(f).is_file(), "missing {f}");
+    }
+    let map = hc_geom::uv::read_map_npy(leaf.join("offset_map.npy")).unwrap();
+    assert_eq!(map.shape(), [3, 128, 128]);
+    let sample = hc_geom::uv::read_map_npy(leaf.join("training_sample.npy")).unwrap();
+    assert_eq!(sample.shape(), [6, 256, 256]);
+    // The map reads back the registered displacements at the template's vertices.
+    let template = hc_geom::io::read_mesh(leaf.join("template_dense.ply")).unwrap();
+    let registered = hc_geom::io::read_mesh(leaf.join("registered.ply")).unwrap();
+    let largest = template
+        .positions()
+        .iter()
+        .zip(registered.positions())
+        .map(|(t, r)| (*r - *t).length())
+        .fold(0.0f32, f32::max);
+    assert!(largest > 0.0 && map.data.iter().all(|x| x.is_finite()));
+    assert!(map.data.iter().any(|x| x.abs() > 0.1 * largest));
 }

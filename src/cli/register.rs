@@ -60,6 +60,24 @@ pub struct RegisterArgs {
         default_value = "left_ear,right_ear,left_eyeball,right_eyeball,inner_mouth"
     )]
     pub stage2_frozen: Vec<String>,
+    /// Stage-1 UV mask (PNG, channel 0 ≥ 0.5 free; e.g.
+    /// flame_uv_mask_stage1_allowed_no_face.png), read through --mask-layout.
+    #[arg(long, requires_all = ["stage2_mask", "mask_layout"], conflicts_with = "regions")]
+    pub stage1_mask: Option<PathBuf>,
+    /// Stage-2 UV mask (PNG), read through --mask-layout.
+    #[arg(long, requires_all = ["stage1_mask", "mask_layout"])]
+    pub stage2_mask: Option<PathBuf>,
+    /// The coarse head's layout the masks are drawn in (.npy face-corner UVs such as
+    /// flame_triangle_uvs.npy, or an .obj with vt).
+    #[arg(long)]
+    pub mask_layout: Option<PathBuf>,
+    /// Bake the offset map through this layout of the coarse head (.obj with vt on its
+    /// topology, e.g. flame_uv_mod.obj or a synth dataset's template.obj; or .npy).
+    #[arg(long)]
+    pub layout: Option<PathBuf>,
+    /// Offset-map resolution (official: 1024).
+    #[arg(long)]
+    pub map_resolution: Option<usize>,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
@@ -126,6 +144,32 @@ impl RegisterArgs {
         }
         if let Some(s) = self.input_scale {
             o.input_scale = s;
+        }
+        if let (Some(stage1), Some(stage2), Some(layout)) =
+            (&self.stage1_mask, &self.stage2_mask, &self.mask_layout)
+        {
+            for f in [stage1, stage2, layout] {
+                if !f.is_file() {
+                    bail!("{}: no such file", f.display());
+                }
+            }
+            o.masks = StageMasks::UvMasks {
+                layout: layout.clone(),
+                stage1: stage1.clone(),
+                stage2: stage2.clone(),
+            };
+        }
+        if let Some(layout) = &self.layout {
+            if !layout.is_file() {
+                bail!("{}: the layout file does not exist", layout.display());
+            }
+            o.layout = Some(layout.clone());
+        }
+        if let Some(r) = self.map_resolution {
+            if !(16..=4096).contains(&r) {
+                bail!("--map-resolution must be within 16..=4096, got {r}");
+            }
+            o.map_resolution = r;
         }
         if let Some(file) = &self.regions {
             if !file.is_file() {

@@ -12,10 +12,18 @@ use std::time::Instant;
 use anyhow::{Context, bail};
 use glam::Vec3;
 use hc_geom::TriMesh;
-use hc_geom::io::{PlyEncoding, read_mesh, read_point_cloud, write_npy, write_ply};
+use hc_geom::io::{
+    Image, PlyEncoding, read_mesh, read_png, read_point_cloud, write_npy, write_ply, write_png,
+};
 use hc_geom::mesh::{VertexRegions, face_normals};
+use hc_geom::render::{OrthoView, render_shaded_views};
 use hc_geom::spatial::MeshIndex;
-use hc_geom::subdiv::{SubdivisionParams, subdivide};
+use hc_geom::subdiv::SubdivisionParams;
+use hc_geom::uv::{
+    BakeOptions, UvLayout, bake_offset_map, preview_map, read_layout_npy, read_layout_obj,
+    subdivide_with_parents, to_training_sample, transfer_layout, vertex_mask_from_uv_mask,
+    write_map_npy, write_map_png16,
+};
 use hc_optim::register::{LossRecord, Registration, RegistrationConfig, Scan, Stage};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
@@ -37,6 +45,14 @@ pub enum StageMasks {
         stage1: Vec<String>,
         stage2_frozen: Vec<String>,
     },
+    /// The official route: UV mask images (channel 0 ≥ 0.5 is free) read at each coarse
+    /// vertex's UVs in `layout` (a `.npy` of face-corner UVs or an `.obj` with `vt` on the
+    /// coarse topology, e.g. the standard FLAME layout), carried to the dense mesh.
+    UvMasks {
+        layout: PathBuf,
+        stage1: PathBuf,
+        stage2: PathBuf,
+    },
 }
 
 /// Everything a dataset registration needs besides the data.
@@ -49,6 +65,15 @@ pub struct RegisterOptions {
     /// File units per FLAME metre: 1 for `headcraft synth` output, 4 for NPHM.
     pub input_scale: f32,
     pub masks: StageMasks,
+    /// The coarse head's UV layout for the offset map (`.obj` with `vt` on its topology,
+    /// e.g. `flame_uv_mod.obj` or a synth dataset's `template.obj`; or a `.npy` of
+    /// face-corner UVs). Without it no map is baked.
+    pub layout: Option<PathBuf>,
+    /// Offset-map resolution (official: 1024) and the padding in texels.
+    pub map_resolution: usize,
+    pub map_padding: u32,
+    /// Side of the 6-channel training sample (official: 256).
+    pub training_size: usize,
 }
 
 impl Default for RegisterOptions {
@@ -58,6 +83,10 @@ impl Default for RegisterOptions {
             subdivision: SubdivisionParams::HEADCRAFT,
             input_scale: 1.0,
             masks: StageMasks::Everywhere,
+            layout: None,
+            map_resolution: 1024,
+            map_padding: 8,
+            training_size: 256,
         }
     }
 }
@@ -83,6 +112,9 @@ pub struct ScanReport {
     pub message: Option<String>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub dense_vertices: Option<usize>,
+    /// Dense vertices stage 1 / stage 2 may move.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub free_vertices: Option<[usize; 2]>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub stage1_final: Option<LossRecord>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -104,8 +136,18 @@ pub const SCAN_OUTPUTS: &[&str] = &[
     "displacements.npy",
     "loss.csv",
     "loss.png",
+    "renders.png",
     "registration.toml",
     "result.json",
+];
+
+/// The files a scan folder also holds when a UV layout is given.
+pub const MAP_OUTPUTS: &[&str] = &[
+    "offset_map.npy",
+    "offset_map.png",
+    "offset_map_coverage.png",
+    "training_sample.npy",
+    "offset_map_preview.png",
 ];
 
 /// Register one scan folder; returns the report and writes the outputs into `dest`
@@ -122,10 +164,23 @@ pub fn register_scan(
     let coarse = read_mesh(entry.dir.join("flame.ply"))?.map_positions(|p| p * to_metres)?;
     let scan = read_scan(&entry.dir.join("scan.ply"), to_metres)?;
     let s = options.registration.working_scale;
-    let dense = subdivide(&coarse.map_positions(|p| p * s)?, &options.subdivision)
-        .with_context(|| format!("subdividing {}", entry.dir.join("flame.ply").display()))?;
-    let template = dense.mesh.map_positions(|p| p / s)?;
-    let (free1, free2) = stage_masks(&options.masks, &dense.operator, template.num_vertices())?;
+    let (dense, parents) =
+        subdivide_with_parents(&coarse.map_positions(|p| p * s)?, &options.subdivision)
+            .with_context(|| format!("subdividing {}", entry.dir.join("flame.ply").display()))?;
+    let template = dense.mesh.map_positions(|p| p / s)?.with_corner_uvs(None)?;
+    let dense_layout = match &options.layout {
+        Some(path) => {
+            let coarse_layout = read_coarse_layout(path, &coarse)?;
+            Some(transfer_layout(&parents, coarse.faces(), &coarse_layout)?)
+        }
+        None => None,
+    };
+    let (free1, free2) = stage_masks(
+        &options.masks,
+        &dense.operator,
+        &coarse,
+        template.num_vertices(),
+    )?;
     let registration = Registration::new(
         &template,
         &scan,
@@ -170,6 +225,10 @@ pub fn register_scan(
         seconds: start.elapsed().as_secs_f64(),
         message: None,
         dense_vertices: Some(template.num_vertices()),
+        free_vertices: Some([
+            free1.iter().filter(|f| **f).count(),
+            free2.iter().filter(|f| **f).count(),
+        ]),
         stage1_final: result
             .stage1
             .as_ref()
@@ -201,6 +260,10 @@ pub fn register_scan(
         let arr = ndarray::ArrayD::from_shape_vec(vec![result.offsets.len(), 3], flat)?;
         write_npy(staging.join("displacements.npy"), &arr)?;
         write_loss_log(&staging, &result)?;
+        write_renders(&staging.join("renders.png"), &template, &result.registered)?;
+        if let Some(layout) = &dense_layout {
+            write_offset_map(&staging, &template, &result.registered, layout, options)?;
+        }
         let toml = toml::to_string(options).context("serialising the options")?;
         hc_geom::io::write_atomic(staging.join("registration.toml"), toml.as_bytes())?;
         let json = serde_json::to_string_pretty(&report)?;
@@ -244,13 +307,57 @@ fn read_scan(path: &Path, to_metres: f32) -> anyhow::Result<Scan> {
     }
 }
 
+/// A layout of the coarse head from `.obj` `vt` (faces must match) or `.npy` corner UVs.
+fn read_coarse_layout(path: &Path, coarse: &TriMesh) -> anyhow::Result<UvLayout> {
+    let is_obj = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("obj"));
+    let layout = if is_obj {
+        let (layout, faces) = read_layout_obj(path)?;
+        if faces != coarse.faces() {
+            bail!(
+                "{}: its faces are not the coarse head's ({} vs {} faces)",
+                path.display(),
+                faces.len(),
+                coarse.num_faces()
+            );
+        }
+        layout
+    } else {
+        read_layout_npy(path)?
+    };
+    layout
+        .check_topology(coarse.num_vertices(), coarse.faces())
+        .with_context(|| format!("{}", path.display()))?;
+    Ok(layout)
+}
+
 fn stage_masks(
     masks: &StageMasks,
     operator: &hc_geom::subdiv::SubdivisionOperator,
+    coarse: &TriMesh,
     v: usize,
 ) -> anyhow::Result<(Vec<bool>, Vec<bool>)> {
     match masks {
         StageMasks::Everywhere => Ok((vec![true; v], vec![true; v])),
+        StageMasks::UvMasks {
+            layout,
+            stage1,
+            stage2,
+        } => {
+            let layout = read_coarse_layout(layout, coarse)?;
+            let nc = coarse.num_vertices();
+            let mut regions = VertexRegions::default();
+            for (name, png) in [("stage1", stage1), ("stage2", stage2)] {
+                let image = read_png(png)?;
+                let free = vertex_mask_from_uv_mask(&image, 0, 0.5, nc, coarse.faces(), &layout)
+                    .with_context(|| format!("{}", png.display()))?;
+                let ids = (0..nc as u32).filter(|&i| free[i as usize]).collect();
+                regions.insert(name, ids);
+            }
+            let dense = operator.carry_regions(&regions)?;
+            Ok((dense.mask(&["stage1"], v)?, dense.mask(&["stage2"], v)?))
+        }
         StageMasks::Regions {
             file,
             stage1,
@@ -269,6 +376,63 @@ fn stage_masks(
             Ok((free1, frozen.iter().map(|f| !f).collect()))
         }
     }
+}
+
+/// The offset map (registered − template, FLAME metres) through the dense `layout`: `.npy`,
+/// the official 16-bit PNG (working units, ±20), its coverage, the `[6, S, S]` training
+/// sample (working units, as the released registrations store them) and a preview.
+fn write_offset_map(
+    dir: &Path,
+    template: &TriMesh,
+    registered: &TriMesh,
+    layout: &UvLayout,
+    options: &RegisterOptions,
+) -> anyhow::Result<()> {
+    let r = options.map_resolution;
+    let baked = bake_offset_map(
+        template,
+        registered,
+        layout,
+        &BakeOptions::square(r, options.map_padding),
+    )?;
+    let ws = options.registration.working_scale;
+    write_map_npy(dir.join("offset_map.npy"), &baked.map)?;
+    write_map_png16(dir.join("offset_map.png"), &baked.map, ws)?;
+    let coverage: Vec<u16> = baked
+        .covered
+        .iter()
+        .map(|&c| if c { 255 } else { 0 })
+        .collect();
+    write_png(
+        dir.join("offset_map_coverage.png"),
+        &Image::new(r as u32, r as u32, 1, 8, coverage)?,
+    )?;
+    let mut working = baked.map.clone();
+    working.data.iter_mut().for_each(|x| *x *= ws);
+    let sample = to_training_sample(&working, options.training_size)?;
+    write_map_npy(dir.join("training_sample.npy"), &sample)?;
+    write_png(
+        dir.join("offset_map_preview.png"),
+        &preview_map(&baked.map)?,
+    )?;
+    Ok(())
+}
+
+/// Front and side renders of the template (top row) and the registration (bottom row).
+fn write_renders(path: &Path, template: &TriMesh, registered: &TriMesh) -> anyhow::Result<()> {
+    let views = [
+        OrthoView::looking(-Vec3::Z, 256),
+        OrthoView::looking(Vec3::X, 256),
+        OrthoView::looking(Vec3::Z, 256),
+    ];
+    let rows = [
+        render_shaded_views(template, &views)?,
+        render_shaded_views(registered, &views)?,
+    ];
+    let (w, h) = (rows[0].width, rows[0].height + rows[1].height);
+    let data: Vec<u16> = rows.iter().flat_map(|r| r.data.iter().copied()).collect();
+    write_png(path, &Image::new(w, h, 1, 8, data)?)?;
+    Ok(())
 }
 
 fn mean_distance_mm(index: &MeshIndex, points: &[Vec3]) -> f64 {
