@@ -1,6 +1,7 @@
 //! Argument parsing and dispatch. Every command exits non-zero with a one-line reason on bad
 //! input (never a panic), and `--json` prints a machine-readable summary on stdout.
 
+mod gan;
 mod mesh;
 mod output;
 
@@ -23,6 +24,10 @@ pub enum Command {
     /// Inspect and process triangle meshes.
     #[command(subcommand)]
     Mesh(mesh::MeshCommand),
+    /// Train StyleGAN2 on a folder of UV maps (resumable).
+    Train(gan::TrainArgs),
+    /// Sample maps from a trained run (`.npy` maps and PNG previews).
+    Generate(gan::GenerateArgs),
 }
 
 /// Run a parsed command line.
@@ -30,5 +35,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Demo(args) => crate::demo::run(&args),
         Command::Mesh(cmd) => mesh::run(cmd),
+        Command::Train(args) => gan::train(&args),
+        Command::Generate(args) => gan::generate_maps(&args),
     }
 }

@@ -4,7 +4,7 @@
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::tensor::{Device, Tensor};
 use hc_gan::dataset::{MapDataset, mirror_x};
-use hc_gan::metrics::{RandomFeatures, map_mmd2};
+use hc_gan::metrics::{RandomFeatures, map_median_bandwidth, map_mmd2};
 use hc_gan::pca::Pca;
 use hc_gan::rng::{normal_vec, to_f64_vec};
 use hc_gan::train::{Progress, TrainConfig, Trainer, sample, train_on};
@@ -15,13 +15,17 @@ use rand::{Rng, SeedableRng};
 const RES: usize = 8;
 
 fn tiny_config(seed: u64) -> TrainConfig {
+    tiny_config_at(RES, seed)
+}
+
+fn tiny_config_at(res: usize, seed: u64) -> TrainConfig {
     let g = GeneratorConfig::new()
         .with_z_dim(16)
         .with_w_dim(16)
         .with_mapping_layers(2)
-        .with_resolution(RES)
+        .with_resolution(res)
         .with_channels(1)
-        .with_channel_base(128)
+        .with_channel_base(16 * res)
         .with_channel_max(16);
     TrainConfig::for_generator(g)
         .with_batch(8)
@@ -31,19 +35,23 @@ fn tiny_config(seed: u64) -> TrainConfig {
         .with_sample_every(0)
 }
 
-/// Smooth random blobs: one Gaussian bump of random centre and width per map, plus an
-/// offset — a low-dimensional distribution a tiny GAN can learn in a few hundred steps.
-fn blobs(n: usize, seed: u64) -> Vec<Vec<f64>> {
+/// Smooth random blobs: one Gaussian bump of random centre and width per `res`² map — a
+/// low-dimensional distribution a tiny GAN can learn in a few hundred steps.
+fn blobs_at(res: usize, n: usize, seed: u64) -> Vec<Vec<f64>> {
     let mut rng = StdRng::seed_from_u64(seed);
+    let r = res as f64;
     (0..n)
         .map(|_| {
-            let (cx, cy) = (rng.random_range(2.0..6.0), rng.random_range(2.0..6.0));
-            let s: f64 = rng.random_range(1.0..2.0);
-            let mut m = vec![0.0; RES * RES];
-            for y in 0..RES {
-                for x in 0..RES {
+            let (cx, cy) = (
+                rng.random_range(0.25 * r..0.75 * r),
+                rng.random_range(0.25 * r..0.75 * r),
+            );
+            let s: f64 = rng.random_range(r / 8.0..r / 4.0);
+            let mut m = vec![0.0; res * res];
+            for y in 0..res {
+                for x in 0..res {
                     let d2 = (x as f64 - cx).powi(2) + (y as f64 - cy).powi(2);
-                    m[y * RES + x] = (-d2 / (2.0 * s * s)).exp();
+                    m[y * res + x] = (-d2 / (2.0 * s * s)).exp();
                 }
             }
             m
@@ -51,37 +59,71 @@ fn blobs(n: usize, seed: u64) -> Vec<Vec<f64>> {
         .collect()
 }
 
+fn blobs(n: usize, seed: u64) -> Vec<Vec<f64>> {
+    blobs_at(RES, n, seed)
+}
+
 fn generated(g: &hc_gan::Generator, n: usize, seed: u64) -> Vec<Vec<f64>> {
     let t = sample(&g.valid(), n, 1.0, seed, &Device::flex());
+    let per = t.dims()[1..].iter().product();
     to_f64_vec(t)
         .unwrap()
-        .chunks(RES * RES)
+        .chunks(per)
         .map(|c| c.to_vec())
         .collect()
 }
 
+/// MMD² learning check of issue 7: 300 steps of a 16-channel generator on 16² blobs.
+///
+/// Why the first version failed (MMD² 0.01624 trained vs 0.01615 untrained): the Gaussian
+/// kernel's bandwidth was 1 while squared distances between the 64 features of distinct
+/// maps are ~10–40, so every cross kernel value was ≈ 0 and MMD² could not tell
+/// generators apart (measured here with bandwidth 1: untrained 2.4e-2, trained 1.9e-2).
+/// The bandwidth is now the median heuristic on the held-out reals (5.85), and the test
+/// first shows the metric sees a 0.3σ shift of the real maps. Measured (seed 3): MMD²
+/// untrained 3.92e-1, trained (EMA) 3.65e-2, PCA(16) 1.31e-3, data vs data −1.2e-3,
+/// shifted data 2.74e-2. The EMA ramps up (ADA's `ema_rampup` 0.05): config F's fixed
+/// 0.995 would still hold 0.995³⁰⁰ = 22 % of the initial weights after 300 steps.
+/// Shorter runs are not yet reliable (measured 1.0e-1 after 150 steps, 1.6e-1 after 200).
 #[test]
 fn short_run_lowers_mmd_well_below_the_untrained_generator() {
+    let (res, steps) = (16usize, 300u64);
     let device = Device::flex().autodiff();
-    let data = MapDataset::from_raw(blobs(256, 1), 1, RES).unwrap();
-    let held_out: Vec<Vec<f64>> = MapDataset::from_raw(blobs(256, 2), 1, RES).unwrap().maps;
-    let feats = RandomFeatures::new(RES * RES, 64, 99);
-    let bw = 1.0;
-    let config = tiny_config(3).with_kimg(2.4); // 300 steps
+    let data = MapDataset::from_raw(blobs_at(res, 256, 1), 1, res).unwrap();
+    // Held-out reals in the training data's normalisation.
+    let mut held_out = blobs_at(res, 256, 2);
+    for m in &mut held_out {
+        let (mu, sd) = (data.normalization.mean[0], data.normalization.std[0]);
+        m.iter_mut().for_each(|v| *v = (*v - mu) / sd);
+    }
+    let feats = RandomFeatures::new(res * res, 64, 99);
+    let bw = map_median_bandwidth(&feats, &held_out);
+    let floor = map_mmd2(&feats, &data.maps, &held_out, bw);
+    // Sensitivity: the same maps shifted by 0.3 standard deviations.
+    let shifted: Vec<Vec<f64>> = data
+        .maps
+        .iter()
+        .map(|m| m.iter().map(|v| v + 0.3).collect())
+        .collect();
+    let shift_mmd = map_mmd2(&feats, &shifted, &held_out, bw);
+    let config = tiny_config_at(res, 3)
+        .with_kimg(steps as f64 * 8.0 / 1000.0)
+        .with_ema_rampup(Some(0.05));
     let dir = tempfile::tempdir().unwrap();
     let untrained = Trainer::new(config.clone(), &device).unwrap();
     let before = map_mmd2(&feats, &generated(&untrained.g_ema, 256, 5), &held_out, bw);
-    let mut last = None;
+    let mut log = Vec::new();
     let t = train_on(
         config,
         &data,
         dir.path(),
         false,
         &device,
-        &mut |p: &Progress| last = Some(p.stats),
+        &mut |p: &Progress| log.push(p.stats),
     )
     .unwrap();
     let after = map_mmd2(&feats, &generated(&t.g_ema, 256, 5), &held_out, bw);
+    let after_raw = map_mmd2(&feats, &generated(&t.g, 256, 5), &held_out, bw);
     let pca = Pca::fit(&data.maps, 16).unwrap();
     let pca_mmd = map_mmd2(
         &feats,
@@ -89,10 +131,25 @@ fn short_run_lowers_mmd_well_below_the_untrained_generator() {
         &held_out,
         bw,
     );
-    let floor = map_mmd2(&feats, &data.maps, &held_out, bw);
+    for s in log.iter().step_by(50) {
+        eprintln!("{s:?}");
+    }
+    let unit_bw = (
+        map_mmd2(&feats, &generated(&untrained.g_ema, 256, 5), &held_out, 1.0),
+        map_mmd2(&feats, &generated(&t.g_ema, 256, 5), &held_out, 1.0),
+    );
     eprintln!(
-        "MMD² untrained {before:.4e}, trained {after:.4e}, PCA {pca_mmd:.4e}, \
-         data-vs-data {floor:.4e}; last {last:?}"
+        "with bandwidth 1: untrained {:.4e}, trained {:.4e}",
+        unit_bw.0, unit_bw.1
+    );
+    eprintln!(
+        "bandwidth {bw:.3}; MMD² untrained {before:.4e}, trained (EMA) {after:.4e}, \
+         trained (raw G) {after_raw:.4e}, PCA(16) {pca_mmd:.4e}, data-vs-data {floor:.4e}, \
+         shifted-data {shift_mmd:.4e}"
+    );
+    assert!(
+        shift_mmd > 5.0 * floor.abs().max(1e-4),
+        "metric insensitive: shift {shift_mmd} vs floor {floor}"
     );
     assert!(
         after < 0.25 * before,
@@ -204,7 +261,7 @@ fn generate_writes_denormalised_maps() {
     assert!((mean - 5.0).abs() < 1.0, "mean {mean}");
     let out = tempfile::tempdir().unwrap();
     let files = hc_gan::train::write_maps(&maps, c, r, out.path()).unwrap();
-    assert_eq!(files.len(), 5);
+    assert_eq!(files.len(), 9, "4 maps, 4 previews, 1 grid");
     let (c2, h2, _, v) = hc_gan::dataset::read_map(&files[0]).unwrap();
     assert_eq!((c2, h2), (1, RES));
     assert!((v[3] - maps[0][3]).abs() < 1e-5);

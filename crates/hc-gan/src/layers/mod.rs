@@ -6,6 +6,7 @@ pub mod equalized;
 pub mod fir;
 pub mod mbstd;
 pub mod modconv;
+pub mod modconv_vjp;
 pub mod noise;
 
 pub use equalized::{EqualizedConv2d, EqualizedLinear};

@@ -1,6 +1,12 @@
 //! Distribution distance between sets of maps: squared MMD (Gretton et al. 2012) with a
 //! Gaussian kernel on a fixed random feature map `φ(x) = tanh(P x / √D)` (P ~ N(0, 1),
 //! seeded), so that comparisons between models use the same features.
+//!
+//! The kernel bandwidth matters: with 64 features and a unit bandwidth every pair of
+//! distinct maps had `k ≈ 0` (squared feature distances ~10–40), so MMD² read ~0.016 for
+//! both an untrained and a trained generator. [`median_bandwidth`] (the median heuristic,
+//! Gretton et al. 2012, §8) puts the kernel's scale at the typical distance of the reference
+//! set; compute it once on the real maps and reuse it for every comparison.
 
 use rand::SeedableRng;
 use rand::rngs::StdRng;
@@ -61,6 +67,29 @@ pub fn mmd2(x: &[Vec<f64>], y: &[Vec<f64>], bandwidth: f64) -> f64 {
         }
     }
     mean_within(x) + mean_within(y) - 2.0 * cross / (x.len() * y.len()).max(1) as f64
+}
+
+/// Median pairwise Euclidean distance of a feature set (the median heuristic for the Gaussian
+/// kernel's bandwidth). `x`: `[N][F]`, N ≥ 2.
+pub fn median_bandwidth(x: &[Vec<f64>]) -> f64 {
+    let mut d: Vec<f64> = Vec::with_capacity(x.len() * x.len() / 2);
+    for i in 0..x.len() {
+        for j in i + 1..x.len() {
+            let d2: f64 = x[i].iter().zip(&x[j]).map(|(a, b)| (a - b).powi(2)).sum();
+            d.push(d2.sqrt());
+        }
+    }
+    if d.is_empty() {
+        return 1.0;
+    }
+    d.sort_by(f64::total_cmp);
+    d[d.len() / 2].max(f64::MIN_POSITIVE)
+}
+
+/// [`median_bandwidth`] of maps through `features`. `maps`: `[N][D]`.
+pub fn map_median_bandwidth(features: &RandomFeatures, maps: &[Vec<f64>]) -> f64 {
+    let f: Vec<Vec<f64>> = maps.iter().map(|m| features.apply(m)).collect();
+    median_bandwidth(&f)
 }
 
 /// MMD² of two sets of maps through `features`.

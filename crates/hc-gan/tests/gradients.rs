@@ -3,15 +3,20 @@
 
 use burn::module::{Param, ParamId};
 use burn::tensor::{Device, Tensor};
-use hc_gan::DiscriminatorConfig;
 use hc_gan::discriminator::Discriminator;
 use hc_gan::layers::EqualizedLinear;
+use hc_gan::layers::NoiseMode;
 use hc_gan::layers::fir::{blur, blur_input_vjp, downsample2d, upsample2d};
 use hc_gan::layers::mbstd::{minibatch_stddev, minibatch_stddev_input_vjp};
 use hc_gan::layers::modconv::modulated_conv2d;
+use hc_gan::pl::{path_jacobian_transpose, path_length_penalty};
 use hc_gan::r1::r1_penalty;
+use hc_gan::rng::tensor_from_f64;
 use hc_gan::rng::{normal_tensor, to_f64_vec};
+use hc_gan::synthesis::SynthesisNetwork;
+use hc_gan::{DiscriminatorConfig, Generator, GeneratorConfig};
 use hc_geom::gradcheck::{GradCheckOptions, check_directional, check_gradient};
+use proptest::prelude::*;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 
@@ -35,9 +40,23 @@ fn opts() -> GradCheckOptions {
     GradCheckOptions::default()
 }
 
+/// Step for the modulated convolution checks. Measured (all 12 input/mode combinations,
+/// worst coordinate): with ε = 1e-6 the error is FD roundoff, not truncation — it scales
+/// as 1/ε (1.7e-7, 2.0e-8, 1.5e-9, 1.9e-10 abs for ε = 1e-7…1e-4 on the weight gradient
+/// without demodulation, which is *linear* in the weight, so its truncation error is 0) and
+/// reached 4.8e-6 relative on a 1.8e-3 weight-gradient coordinate (f ≈ 9, a ~6-ulp
+/// evaluation error over the conv sums). With ε = 1e-5 the worst relative error is 1.2e-7,
+/// and Richardson extrapolation (ε = 1e-4, 2e-4) agrees with autodiff to 1.6e-8: the
+/// gradients are right and 1e-5 keeps both error sources ≥ 8× below the 1e-6 tolerance.
+const MODCONV_EPS: f64 = 1e-5;
+
 #[test]
 fn modulated_conv_with_demodulation_gradients() {
     let d = dev();
+    let opts = || GradCheckOptions {
+        eps: MODCONV_EPS,
+        ..GradCheckOptions::default()
+    };
     let x = randn(1, [2, 3, 5, 5], &d);
     let w = randn(2, [4, 3, 3, 3], &d);
     let s = randn(3, [2, 3], &d) + 1.0;
@@ -252,16 +271,152 @@ fn r1_theta_gradient_matches_finite_differences() {
     )
     .unwrap();
     r.within(1e-5).unwrap();
+    // conv0's bias reaches R1 only through the minibatch-stddev VJP (the leaky-ReLU masks
+    // are piecewise constant), so its gradients are tiny: 4.2e-9 … 4.8e-7 against R1 ≈ 0.34.
+    // Central differences cannot resolve those to 1e-5 relative: their roundoff is
+    // ~ε_mach·|R1|/ε (measured abs error 1.9e-11 at ε = 1e-6, 3.8e-12 at ε = 1e-5, growing
+    // again to 6.9e-10 at 1e-3 from truncation), so coordinate 0 read 1.9e-3 relative with
+    // the default floor of 1e-8. Checked at ε = 1e-5 with the relative-error floor set so
+    // that the allowed absolute error is 10× that roundoff bound (7.4e-11 here: 1.8% of the
+    // smallest coordinate, 1.5e-4 of the largest).
     let b0 = disc.blocks[0].conv0.bias.as_ref().unwrap().val();
-    let r = check_gradient(
-        |b: Tensor<1>| {
-            let mut m = disc.clone();
-            m.blocks[0].conv0.bias = Some(Param::initialized(ParamId::new(), b));
-            r1_of(&m)
-        },
-        &b0,
-        &opts(),
-    )
-    .unwrap();
-    r.within(1e-5).unwrap();
+    let bias_r1 = |b: Tensor<1>| {
+        let mut m = disc.clone();
+        m.blocks[0].conv0.bias = Some(Param::initialized(ParamId::new(), b));
+        r1_of(&m)
+    };
+    let eps = 1e-5;
+    let tol = 1e-5;
+    let r1_value = to_f64_vec(bias_r1(b0.clone())).unwrap()[0].abs();
+    let roundoff = f64::EPSILON * r1_value / eps;
+    let bias_opts = GradCheckOptions {
+        eps,
+        rel_floor: 10.0 * roundoff / tol,
+        ..GradCheckOptions::default()
+    };
+    let r = check_gradient(bias_r1, &b0, &bias_opts).unwrap();
+    r.within(tol).unwrap();
 }
+
+fn tiny_g(d: &Device, seed: u64) -> Generator {
+    let cfg = GeneratorConfig::new()
+        .with_z_dim(4)
+        .with_w_dim(4)
+        .with_mapping_layers(1)
+        .with_resolution(8)
+        .with_channels(2)
+        .with_channel_base(32)
+        .with_channel_max(4);
+    let mut g = Generator::new(&cfg, seed, d).unwrap();
+    // Non-zero noise strengths (they start at 0) so the noise path is exercised too.
+    for blk in &mut g.synthesis.blocks {
+        for layer in blk.conv0.iter_mut().chain([&mut blk.conv1]) {
+            layer.noise_strength =
+                Param::initialized(ParamId::new(), tensor_from_f64(vec![0.3], [1], d));
+        }
+    }
+    g
+}
+
+/// The exact path-length penalty at `ws` with a fixed running mean `a` (decay 0).
+fn pl_of(s: &SynthesisNetwork, ws: Tensor<3>, y: &Tensor<4>, a: f64) -> Tensor<1> {
+    let mut rng = StdRng::seed_from_u64(0);
+    path_length_penalty(s, ws, y.clone(), NoiseMode::Random, &mut rng, a, 0.0)
+        .unwrap()
+        .penalty
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig {
+        cases: 3,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(0x5047_414e),
+        ..ProptestConfig::default()
+    })]
+
+    /// `J_wᵀ y` (first-order autodiff w.r.t. ws) against central differences.
+    #[test]
+    fn synthesis_gradient_wrt_ws_matches_finite_differences(seed in any::<u64>()) {
+        let d = dev();
+        let g = tiny_g(&d, seed);
+        let ws = randn(seed ^ 1, [2, g.num_ws(), 4], &d);
+        let y = randn(seed ^ 2, [2, 2, 8, 8], &d) / 8.0;
+        let rng = StdRng::seed_from_u64(0);
+        let f = |ws: Tensor<3>| {
+            (g.synthesis.forward(ws, NoiseMode::Random, &mut rng.clone()) * y.clone()).sum()
+        };
+        let r = check_gradient(f, &ws, &opts()).unwrap();
+        prop_assert!(r.within(TOL).is_ok(), "{}", r.within(TOL).unwrap_err());
+        // The hand-written J_wsᵀ y equals autodiff's first-order gradient.
+        let jt = path_jacobian_transpose(&g.synthesis, ws.clone(), y.clone(), NoiseMode::Random, &mut rng.clone());
+        let jt = to_f64_vec(jt).unwrap();
+        let scale = r.analytic.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for (k, a) in r.coords.iter().zip(&r.analytic) {
+            prop_assert!((jt[*k] - a).abs() <= 1e-12 * scale, "{} vs {a}", jt[*k]);
+        }
+    }
+
+    /// The path-length penalty's θ-gradient (backward through the hand-written J_wsᵀ y)
+    /// against central differences in θ, for the synthesis weights (plain, upsampling and
+    /// toRGB modulated convolutions), an affine (style) layer, the constant input, and ws
+    /// itself (the route to the mapping network).
+    #[test]
+    fn path_length_theta_gradient_matches_finite_differences(seed in any::<u64>()) {
+        let d = dev();
+        let g = tiny_g(&d, seed);
+        let ws = randn(seed ^ 3, [2, g.num_ws(), 4], &d);
+        let y = randn(seed ^ 4, [2, 2, 8, 8], &d) / 8.0;
+        let a = 0.05;
+        let s0 = g.synthesis.clone();
+        type Set4 = fn(&mut SynthesisNetwork, Tensor<4>);
+        let setters: [(&str, Set4); 3] = [
+            ("conv0 (up)", |s, t| s.blocks[1].conv0.as_mut().unwrap().weight = Param::initialized(ParamId::new(), t)),
+            ("conv1", |s, t| s.blocks[1].conv1.weight = Param::initialized(ParamId::new(), t)),
+            ("torgb", |s, t| s.blocks[1].torgb.weight = Param::initialized(ParamId::new(), t)),
+        ];
+        for (i, (name, set)) in setters.into_iter().enumerate() {
+            let w0 = match i {
+                0 => s0.blocks[1].conv0.as_ref().unwrap().weight.val(),
+                1 => s0.blocks[1].conv1.weight.val(),
+                _ => s0.blocks[1].torgb.weight.val(),
+            };
+            let f = |w: Tensor<4>| {
+                let mut s = s0.clone();
+                set(&mut s, w);
+                pl_of(&s, ws.clone(), &y, a)
+            };
+            let r = check_directional(f, &w0, 3, &opts()).unwrap();
+            prop_assert!(r.within(PL_TOL).is_ok(), "{name}: {}", r.within(PL_TOL).unwrap_err());
+        }
+        let aff0 = s0.blocks[0].conv1.affine.weight.val();
+        let r = check_directional(
+            |w: Tensor<2>| {
+                let mut s = s0.clone();
+                s.blocks[0].conv1.affine.weight = Param::initialized(ParamId::new(), w);
+                pl_of(&s, ws.clone(), &y, a)
+            },
+            &aff0,
+            3,
+            &opts(),
+        )
+        .unwrap();
+        prop_assert!(r.within(PL_TOL).is_ok(), "affine: {}", r.within(PL_TOL).unwrap_err());
+        let c0 = s0.blocks[0].const_input.as_ref().unwrap().val();
+        let r = check_directional(
+            |c: Tensor<3>| {
+                let mut s = s0.clone();
+                s.blocks[0].const_input = Some(Param::initialized(ParamId::new(), c));
+                pl_of(&s, ws.clone(), &y, a)
+            },
+            &c0,
+            3,
+            &opts(),
+        )
+        .unwrap();
+        prop_assert!(r.within(PL_TOL).is_ok(), "const: {}", r.within(PL_TOL).unwrap_err());
+        let r = check_directional(|ws: Tensor<3>| pl_of(&s0, ws, &y, a), &ws, 3, &opts()).unwrap();
+        prop_assert!(r.within(PL_TOL).is_ok(), "ws: {}", r.within(PL_TOL).unwrap_err());
+    }
+}
+
+/// Tolerance of the path-length θ-gradient checks.
+const PL_TOL: f64 = 1e-6;

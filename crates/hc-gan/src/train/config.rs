@@ -34,12 +34,29 @@ pub struct TrainConfig {
     /// (Karras et al. 2020, App. B).
     #[config(default = true)]
     pub lazy_adam_rescale: bool,
+    /// Path-length regularisation weight (0: off).
+    #[config(default = 2.0)]
+    pub pl_weight: f64,
+    /// Lazy path-length regularisation: every this many minibatches (scaled by the interval).
+    #[config(default = 4)]
+    pub pl_interval: u64,
+    /// Decay of the running mean path length `a`.
+    #[config(default = 0.01)]
+    pub pl_decay: f64,
+    /// The path-length batch is `batch / pl_batch_shrink` (at least 1).
+    #[config(default = 2)]
+    pub pl_batch_shrink: usize,
     /// Style-mixing probability.
     #[config(default = 0.9)]
     pub style_mixing_prob: f64,
     /// Generator EMA decay per step.
     #[config(default = 0.995)]
     pub ema_decay: f64,
+    /// EMA ramp-up (StyleGAN2-ADA's `ema_rampup`): the EMA half-life is at most this
+    /// fraction of the images seen so far, so short runs are not dominated by the initial
+    /// weights. `None`: the fixed `ema_decay` (config F).
+    #[config(default = "None")]
+    pub ema_rampup: Option<f64>,
     /// Seed of initialisation and of every per-step random stream.
     #[config(default = 0)]
     pub seed: u64,
@@ -81,10 +98,23 @@ impl TrainConfig {
                 g.resolution, g.channels, d.resolution, d.channels
             )));
         }
-        if self.batch == 0 || self.r1_interval == 0 {
+        if self.batch == 0
+            || self.r1_interval == 0
+            || self.pl_interval == 0
+            || self.pl_batch_shrink == 0
+        {
             return Err(GanError::Config(
-                "batch and r1_interval must be positive".into(),
+                "batch, r1_interval, pl_interval and pl_batch_shrink must be positive".into(),
             ));
+        }
+        if self.pl_weight < 0.0 || !(0.0..=1.0).contains(&self.pl_decay) {
+            return Err(GanError::Config(format!(
+                "pl_weight must be ≥ 0 and pl_decay in [0, 1], got {} and {}",
+                self.pl_weight, self.pl_decay
+            )));
+        }
+        if matches!(self.ema_rampup, Some(r) if r <= 0.0) {
+            return Err(GanError::Config("ema_rampup must be positive".into()));
         }
         let gsz = d.mbstd_group_size.min(self.batch);
         if !self.batch.is_multiple_of(gsz) {
@@ -102,6 +132,22 @@ impl TrainConfig {
             )));
         }
         Ok(())
+    }
+
+    /// Minibatch of the path-length regulariser.
+    pub fn pl_batch(&self) -> usize {
+        (self.batch / self.pl_batch_shrink).max(1)
+    }
+
+    /// EMA decay used after `step` completed steps (with [`Self::ema_rampup`]:
+    /// `min(ema_decay, 0.5^(1 / (rampup · (step + 1))))`, the ADA rule in steps).
+    pub fn ema_decay_at(&self, step: u64) -> f64 {
+        match self.ema_rampup {
+            Some(r) => self
+                .ema_decay
+                .min(0.5f64.powf(1.0 / (r * (step + 1) as f64))),
+            None => self.ema_decay,
+        }
     }
 
     /// Total steps for `kimg` (rounding up, with a tolerance for `kimg` values that are

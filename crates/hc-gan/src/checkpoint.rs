@@ -26,6 +26,9 @@ pub struct Latest {
     pub step: u64,
     /// Relative to the run directory.
     pub dir: String,
+    /// The trainer's running mean path length (restored on resume).
+    #[serde(default)]
+    pub pl_mean: f64,
 }
 
 fn record_err(path: &Path, e: impl std::fmt::Display) -> GanError {
@@ -96,6 +99,7 @@ pub fn save(run: &Path, t: &Trainer) -> Result<PathBuf> {
         &Latest {
             step: t.step,
             dir: format!("checkpoints/{name}"),
+            pl_mean: t.pl_mean,
         },
     )?;
     if dir.exists() {
@@ -107,6 +111,7 @@ pub fn save(run: &Path, t: &Trainer) -> Result<PathBuf> {
         &Latest {
             step: t.step,
             dir: format!("checkpoints/{name}"),
+            pl_mean: t.pl_mean,
         },
     )?;
     // Only now that the new one is current, drop the older checkpoints.
@@ -149,6 +154,7 @@ pub fn resume(run: &Path, device: &Device) -> Result<Trainer> {
     let p = dir.join("opt_d.bpk");
     t.opt_d = t.opt_d.clone().load(&p).map_err(|e| record_err(&p, e))?;
     t.step = l.step;
+    t.pl_mean = l.pl_mean;
     Ok(t)
 }
 

@@ -11,6 +11,7 @@ use crate::error::{GanError, Result};
 use crate::generator::Generator;
 use crate::layers::NoiseMode;
 use crate::loss::{discriminator_loss, generator_loss};
+use crate::pl::{PathLength, path_length_penalty};
 use crate::r1::r1_penalty;
 use crate::rng::{normal_tensor, step_rng};
 
@@ -22,6 +23,8 @@ pub struct StepStats {
     pub d_loss: f64,
     /// `½γ mean ‖∇D‖²` when this step regularised.
     pub r1: Option<f64>,
+    /// Path-length penalty `mean (ℓ − a)²` when this step regularised G.
+    pub pl: Option<f64>,
 }
 
 /// Random streams of one step.
@@ -29,6 +32,7 @@ pub(crate) mod stream {
     pub const D_FAKE: u64 = 1;
     pub const G_FAKE: u64 = 2;
     pub const DATA: u64 = 3;
+    pub const PL: u64 = 4;
 }
 
 /// Generator, discriminator, EMA generator and both optimisers.
@@ -41,14 +45,27 @@ pub struct Trainer {
     pub opt_d: ModuleOptimizer,
     /// Steps completed.
     pub step: u64,
+    /// Running mean path length `a` of the path-length regulariser.
+    pub pl_mean: f64,
     pub device: Device,
 }
 
-fn adam(config: &TrainConfig, lazy_interval: Option<u64>) -> ModuleOptimizer {
-    let ratio = match lazy_interval {
+/// Lazy regularisation's rescaling `k / (k + 1)` of Adam's lr and β exponents
+/// (Karras et al. 2020, App. B), or 1 without it.
+fn lazy_ratio(config: &TrainConfig, lazy_interval: Option<u64>) -> f64 {
+    match lazy_interval {
         Some(k) if config.lazy_adam_rescale => k as f64 / (k as f64 + 1.0),
         _ => 1.0,
-    };
+    }
+}
+
+/// G's regularisation interval, when path-length regularisation is on.
+fn g_interval(config: &TrainConfig) -> Option<u64> {
+    (config.pl_weight > 0.0).then_some(config.pl_interval)
+}
+
+fn adam(config: &TrainConfig, lazy_interval: Option<u64>) -> ModuleOptimizer {
+    let ratio = lazy_ratio(config, lazy_interval);
     AdamConfig::new()
         .with_beta_1(config.beta1.powf(ratio) as f32)
         .with_beta_2(config.beta2.powf(ratio) as f32)
@@ -82,7 +99,7 @@ impl Trainer {
         let g = Generator::new(&config.generator, config.seed, device)?;
         let d = Discriminator::new(&config.discriminator, config.seed.wrapping_add(1), device)?;
         let g_ema = g.clone();
-        let opt_g = adam(&config, None);
+        let opt_g = adam(&config, g_interval(&config));
         let opt_d = adam(&config, Some(config.r1_interval));
         Ok(Trainer {
             config,
@@ -92,6 +109,7 @@ impl Trainer {
             opt_g,
             opt_d,
             step: 0,
+            pl_mean: 0.0,
             device: device.clone(),
         })
     }
@@ -141,34 +159,71 @@ impl Trainer {
             self.config.divergence_threshold * self.config.r1_interval as f64,
         )?;
         let grads = GradientsParams::from_grads(loss.backward(), &self.d);
-        let lr = if self.config.lazy_adam_rescale {
-            let k = self.config.r1_interval as f64;
-            self.config.lr_d * k / (k + 1.0)
-        } else {
-            self.config.lr_d
-        };
+        let lr = self.config.lr_d * lazy_ratio(&self.config, Some(self.config.r1_interval));
         self.d = self.opt_d.step(lr, self.d.clone(), grads);
         Ok((value, r1_value))
     }
 
     /// Generator step: `softplus(−D(G(z)))` with style mixing and random noise; D frozen.
-    pub fn g_step(&mut self) -> Result<f64> {
+    /// With `with_pl`, adds the path-length penalty (weighted by `pl_weight · pl_interval`,
+    /// the lazy form) on its own smaller batch and updates the running mean `pl_mean`.
+    /// Returns the G loss and the penalty when applied.
+    pub fn g_step(&mut self, with_pl: bool) -> Result<(f64, Option<f64>)> {
         let (z, z2, mut rng) = self.latents(stream::G_FAKE);
         let (ws, _) = self
             .g
             .mixed_ws(z, z2, self.config.style_mixing_prob, &mut rng);
         let fake = self.g.synthesis.forward(ws, NoiseMode::Random, &mut rng);
         let d = self.d.clone().no_grad();
-        let loss = generator_loss(d.forward(fake)?);
+        let mut loss = generator_loss(d.forward(fake)?);
         let value = scalar(
             loss.clone(),
             "G loss",
             self.step,
             self.config.divergence_threshold,
         )?;
+        let mut pl_value = None;
+        if with_pl {
+            let pl = self.path_length()?;
+            pl_value = Some(scalar(
+                pl.penalty.clone(),
+                "path-length penalty",
+                self.step,
+                self.config.divergence_threshold,
+            )?);
+            self.pl_mean = pl.pl_mean;
+            let w = self.config.pl_weight * self.config.pl_interval as f64;
+            loss = loss + pl.penalty * w;
+        }
         let grads = GradientsParams::from_grads(loss.backward(), &self.g);
-        self.g = self.opt_g.step(self.config.lr_g, self.g.clone(), grads);
-        Ok(value)
+        let lr = self.config.lr_g * lazy_ratio(&self.config, g_interval(&self.config));
+        self.g = self.opt_g.step(lr, self.g.clone(), grads);
+        Ok((value, pl_value))
+    }
+
+    /// The path-length penalty on a fresh batch of `pl_batch` latents (style mixing and
+    /// random noise as in the main step), `y ~ N(0, I) / √(HW)`.
+    fn path_length(&self) -> Result<PathLength> {
+        let mut rng = step_rng(self.config.seed, self.step, stream::PL);
+        let n = self.config.pl_batch();
+        let gc = &self.config.generator;
+        let shape = [n, gc.z_dim];
+        let z = normal_tensor(&mut rng, shape, &self.device);
+        let z2 = normal_tensor(&mut rng, shape, &self.device);
+        let (ws, _) = self
+            .g
+            .mixed_ws(z, z2, self.config.style_mixing_prob, &mut rng);
+        let r = gc.resolution;
+        let y = normal_tensor(&mut rng, [n, gc.channels, r, r], &self.device) / r as f64;
+        path_length_penalty(
+            &self.g.synthesis,
+            ws,
+            y,
+            NoiseMode::Random,
+            &mut rng,
+            self.pl_mean,
+            self.config.pl_decay,
+        )
     }
 
     /// One full step (D, then G, then EMA) on a batch of reals; increments the step counter.
@@ -181,15 +236,18 @@ impl Trainer {
             )));
         }
         let with_r1 = self.config.r1_gamma > 0.0 && self.step % self.config.r1_interval == 0;
+        let with_pl = self.config.pl_weight > 0.0 && self.step % self.config.pl_interval == 0;
         let (d_loss, r1) = self.d_step(reals, with_r1)?;
-        let g_loss = self.g_step()?;
-        self.g_ema = update_ema(self.g_ema.clone(), &self.g, self.config.ema_decay);
+        let (g_loss, pl) = self.g_step(with_pl)?;
+        let decay = self.config.ema_decay_at(self.step);
+        self.g_ema = update_ema(self.g_ema.clone(), &self.g, decay);
         self.step += 1;
         Ok(StepStats {
             step: self.step,
             g_loss,
             d_loss,
             r1,
+            pl,
         })
     }
 

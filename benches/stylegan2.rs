@@ -24,7 +24,7 @@ fn bench(c: &mut Criterion) {
     let reals = normal_tensor(&mut StdRng::seed_from_u64(123), [8, 1, 64, 64], &device) * 0.5;
     let mut group = c.benchmark_group("stylegan2");
     group.sample_size(10);
-    group.bench_function("sg2_g_step", |b| b.iter(|| t.g_step().unwrap()));
+    group.bench_function("sg2_g_step", |b| b.iter(|| t.g_step(false).unwrap()));
     group.bench_function("sg2_d_step", |b| {
         b.iter(|| t.d_step(reals.clone(), false).unwrap())
     });

@@ -29,6 +29,13 @@ pub fn modulate_weights(weight: Tensor<4>, styles: Tensor<2>, demodulate: bool) 
     }
 }
 
+/// Blur padding after the stride-2 transposed convolution of the upsampling variant:
+/// `(fw + up − 1)/2 + k/2 − (k − 1)` and `(fw − up)/2 + k/2 − (k − up)` (`conv2d_resample`),
+/// i.e. one sample on each side for `k = 3`.
+pub fn up_blur_pad(k: usize) -> (usize, usize) {
+    (2 + k / 2 - (k - 1), 1 + k / 2 + 2 - k)
+}
+
 /// Modulated convolution of `x` with `weight` scaled per sample by `styles`.
 ///
 /// - `up = false`: `k × k` convolution with "same" padding `k/2`:
@@ -58,11 +65,7 @@ pub fn modulated_conv2d(
             None,
             ConvTransposeOptions::new([2, 2], [0, 0], [0, 0], [1, 1], b),
         );
-        // (fw + up − 1)/2 + k/2 − (k − 1) = 1 and (fw − up)/2 + k/2 − (k − up) = 1 for
-        // k = 3: the blur pads one sample on each side.
-        let pad0 = 2 + k / 2 - (k - 1);
-        let pad1 = 1 + k / 2 + 2 - k;
-        blur(y, (pad0, pad1), 4.0)
+        blur(y, up_blur_pad(k), 4.0)
     } else {
         let w = w.reshape([b * o, i, k, k]);
         let p = k / 2;

@@ -8,9 +8,11 @@ use burn::tensor::{Device, Tensor};
 use rand::rngs::StdRng;
 
 use crate::config::{GeneratorConfig, channels_at};
+use crate::layers::act::lrelu_slope_mask;
 use crate::layers::act::{LRELU_GAIN, bias_act};
-use crate::layers::fir::upsample2d;
+use crate::layers::fir::{upsample2d, upsample2d_adjoint};
 use crate::layers::modconv::modulated_conv2d;
+use crate::layers::modconv_vjp::modulated_conv2d_vjp;
 use crate::layers::noise::random_noise;
 use crate::layers::{EqualizedLinear, NoiseMode};
 use crate::rng::{normal_tensor, tensor_from_f64};
@@ -72,8 +74,19 @@ impl SynthesisLayer {
         noise: NoiseMode,
         rng: &mut StdRng,
     ) -> Tensor<4> {
+        self.forward_with_tape(x, w, noise, rng).0
+    }
+
+    /// [`Self::forward`] and what [`Self::ws_vjp`] needs.
+    pub fn forward_with_tape(
+        &self,
+        x: Tensor<4>,
+        w: Tensor<2>,
+        noise: NoiseMode,
+        rng: &mut StdRng,
+    ) -> (Tensor<4>, LayerTape) {
         let styles = self.affine.forward(w);
-        let mut y = modulated_conv2d(x, self.weight.val(), styles, true, self.up);
+        let mut y = modulated_conv2d(x.clone(), self.weight.val(), styles.clone(), true, self.up);
         let [b, _, _, _] = y.dims();
         let r = self.resolution;
         let strength = self.noise_strength.val().reshape([1, 1, 1, 1]);
@@ -87,8 +100,45 @@ impl SynthesisLayer {
             }
             NoiseMode::None => {}
         }
-        bias_act(y, Some(self.bias.val()), true, LRELU_GAIN, Some(self.clamp))
+        let c = self.bias.val().dims()[0];
+        let pre = y + self.bias.val().reshape([1, c, 1, 1]);
+        let out = bias_act(pre.clone(), None, true, LRELU_GAIN, Some(self.clamp));
+        (out, LayerTape { x, styles, pre })
     }
+
+    /// `(∂L/∂x, ∂L/∂w)` for the output gradient `dy` (`[B, out, R, R]`), as a graph of
+    /// first-order operations (differentiable w.r.t. the weights): activation and clamp
+    /// masks from the saved pre-activation, then [`modulated_conv2d_vjp`], then the affine
+    /// layer's transpose. The noise and bias are additive and drop out.
+    pub fn ws_vjp(&self, tape: &LayerTape, dy: Tensor<4>) -> (Tensor<4>, Tensor<2>) {
+        let da = dy * lrelu_clamp_mask(&tape.pre, true, LRELU_GAIN, self.clamp) * LRELU_GAIN;
+        let (dx, ds) =
+            modulated_conv2d_vjp(&tape.x, &self.weight.val(), &tape.styles, true, self.up, da);
+        (dx, ds.matmul(self.affine.effective_weight()))
+    }
+}
+
+/// What a layer's forward pass saves for its VJP: input, styles, pre-activation.
+#[derive(Clone, Debug)]
+pub struct LayerTape {
+    pub x: Tensor<4>,
+    pub styles: Tensor<2>,
+    pub pre: Tensor<4>,
+}
+
+/// `∂ clamp(gain · act(a), ±c) / ∂(gain · act(a))`-style mask times `act'(a)`: the leaky-ReLU
+/// slope (or 1) where the clamp is inactive, 0 where it clips. Detached (locally constant).
+fn lrelu_clamp_mask(pre: &Tensor<4>, lrelu: bool, gain: f64, clamp: f64) -> Tensor<4> {
+    let mut m = if lrelu {
+        lrelu_slope_mask(pre)
+    } else {
+        pre.clone().detach().ones_like()
+    };
+    if clamp.is_finite() {
+        let v = bias_act(pre.clone().detach(), None, lrelu, gain, None);
+        m = m * v.abs().lower_elem(clamp).float();
+    }
+    m
 }
 
 /// Modulated 1×1 convolution without demodulation (`ToRGBLayer`).
@@ -124,9 +174,27 @@ impl ToRgbLayer {
 
     /// `x`: `[B, in, R, R]`, `w`: `[B, w_dim]` → `[B, C, R, R]`.
     pub fn forward(&self, x: Tensor<4>, w: Tensor<2>) -> Tensor<4> {
+        self.forward_with_tape(x, w).0
+    }
+
+    /// [`Self::forward`] and what [`Self::ws_vjp`] needs.
+    pub fn forward_with_tape(&self, x: Tensor<4>, w: Tensor<2>) -> (Tensor<4>, LayerTape) {
         let styles = self.affine.forward(w) * self.weight_gain;
-        let y = modulated_conv2d(x, self.weight.val(), styles, false, false);
-        bias_act(y, Some(self.bias.val()), false, 1.0, Some(self.clamp))
+        let y = modulated_conv2d(x.clone(), self.weight.val(), styles.clone(), false, false);
+        let c = self.bias.val().dims()[0];
+        let pre = y + self.bias.val().reshape([1, c, 1, 1]);
+        let out = bias_act(pre.clone(), None, false, 1.0, Some(self.clamp));
+        (out, LayerTape { x, styles, pre })
+    }
+
+    /// `(∂L/∂x, ∂L/∂w)` for the output gradient `dy` `[B, C, R, R]` (see
+    /// [`SynthesisLayer::ws_vjp`]).
+    pub fn ws_vjp(&self, tape: &LayerTape, dy: Tensor<4>) -> (Tensor<4>, Tensor<2>) {
+        let da = dy * lrelu_clamp_mask(&tape.pre, false, 1.0, self.clamp);
+        let (dx, ds) =
+            modulated_conv2d_vjp(&tape.x, &self.weight.val(), &tape.styles, false, false, da);
+        let ds = ds * self.weight_gain;
+        (dx, ds.matmul(self.affine.effective_weight()))
     }
 }
 
@@ -159,28 +227,68 @@ impl SynthesisBlock {
         noise: NoiseMode,
         rng: &mut StdRng,
     ) -> (Tensor<4>, Tensor<4>) {
+        let (x, img, _) = self.forward_with_tape(x, img, ws, noise, rng);
+        (x, img)
+    }
+
+    /// [`Self::forward`] and the tapes of its layers.
+    pub fn forward_with_tape(
+        &self,
+        x: Option<Tensor<4>>,
+        img: Option<Tensor<4>>,
+        ws: Tensor<3>,
+        noise: NoiseMode,
+        rng: &mut StdRng,
+    ) -> (Tensor<4>, Tensor<4>, BlockTape) {
         let [b, n, d] = ws.dims();
         let w_at = |i: usize| ws.clone().narrow(1, i, 1).reshape([b, d]);
-        let x = match (&self.const_input, &self.conv0, x) {
-            (Some(c), _, _) => {
+        let x = match (&self.const_input, x) {
+            (Some(c), _) => {
                 let [ch, r, _] = c.val().dims();
-                let x = c.val().unsqueeze_dim::<4>(0).expand([b, ch, r, r]);
-                self.conv1.forward(x, w_at(0), noise, rng)
+                c.val().unsqueeze_dim::<4>(0).expand([b, ch, r, r])
             }
-            (None, Some(conv0), Some(x)) => {
-                let x = conv0.forward(x, w_at(0), noise, rng);
-                self.conv1.forward(x, w_at(1), noise, rng)
+            (None, Some(x)) => x,
+            // Not reached: `SynthesisNetwork::forward` feeds every block after the first.
+            (None, None) => {
+                let [_, i, _, _] = self.conv1.weight.val().dims();
+                let r = self.resolution / 2;
+                Tensor::zeros([b, i, r, r], (&ws.device(), ws.dtype()))
             }
-            // Unreachable by construction: non-first blocks always get an input.
-            (None, _, x) => x.unwrap_or_else(|| Tensor::zeros([b, 1, 1, 1], &ws.device())),
         };
-        let y = self.torgb.forward(x.clone(), w_at(n - 1));
+        let (x, conv0_tape) = match &self.conv0 {
+            Some(conv0) => {
+                let (x, t0) = conv0.forward_with_tape(x, w_at(0), noise, rng);
+                (x, Some(t0))
+            }
+            None => (x, None),
+        };
+        let (x, conv1_tape) = self.conv1.forward_with_tape(x, w_at(n - 2), noise, rng);
+        let (y, torgb_tape) = self.torgb.forward_with_tape(x.clone(), w_at(n - 1));
         let img = match img {
             Some(img) => upsample2d(img) + y,
             None => y,
         };
-        (x, img)
+        let tape = BlockTape {
+            conv0: conv0_tape,
+            conv1: conv1_tape,
+            torgb: torgb_tape,
+        };
+        (x, img, tape)
     }
+}
+
+/// Tapes of one block's layers.
+#[derive(Clone, Debug)]
+pub struct BlockTape {
+    pub conv0: Option<LayerTape>,
+    pub conv1: LayerTape,
+    pub torgb: LayerTape,
+}
+
+/// Tapes of a synthesis forward pass, for [`SynthesisNetwork::ws_vjp`].
+#[derive(Clone, Debug)]
+pub struct SynthesisTape {
+    pub blocks: Vec<BlockTape>,
 }
 
 /// The synthesis network `ws → image`.
@@ -250,17 +358,84 @@ impl SynthesisNetwork {
 
     /// `ws`: `[B, num_ws, w_dim]` → `[B, C, R, R]`.
     pub fn forward(&self, ws: Tensor<3>, noise: NoiseMode, rng: &mut StdRng) -> Tensor<4> {
+        self.forward_with_tape(ws, noise, rng).0
+    }
+
+    /// [`Self::forward`] and the tape for [`Self::ws_vjp`].
+    pub fn forward_with_tape(
+        &self,
+        ws: Tensor<3>,
+        noise: NoiseMode,
+        rng: &mut StdRng,
+    ) -> (Tensor<4>, SynthesisTape) {
         let (mut x, mut img) = (None, None);
         let mut w_idx = 0;
+        let mut tapes = Vec::with_capacity(self.blocks.len());
         for blk in &self.blocks {
             let n = blk.num_conv();
             let block_ws = ws.clone().narrow(1, w_idx, n + 1);
             w_idx += n;
-            let (xn, imgn) = blk.forward(x, img, block_ws, noise, rng);
+            let (xn, imgn, tape) = blk.forward_with_tape(x, img, block_ws, noise, rng);
             x = Some(xn);
             img = Some(imgn);
+            tapes.push(tape);
         }
         // At least the 4×4 block exists, so `img` is set.
-        img.unwrap_or_else(|| Tensor::zeros([1, 1, 1, 1], &ws.device()))
+        let img = img.unwrap_or_else(|| Tensor::zeros([1, 1, 1, 1], &ws.device()));
+        (img, SynthesisTape { blocks: tapes })
+    }
+
+    /// `J_wsᵀ dimg = ∂⟨G(ws), dimg⟩/∂ws` for the forward pass that produced `tape`, as a
+    /// graph of first-order operations on tracked tensors, so it is differentiable w.r.t.
+    /// the weights (and, through the tape, w.r.t. `ws`): the path-length regulariser's
+    /// input gradient, built like the discriminator's for R1.
+    ///
+    /// `dimg`: `[B, C, R, R]` → `[B, num_ws, w_dim]`.
+    pub fn ws_vjp(&self, tape: &SynthesisTape, dimg: Tensor<4>) -> Tensor<3> {
+        let mut dws: Vec<Option<Tensor<2>>> = vec![None; self.num_ws];
+        let mut add = |k: usize, g: Tensor<2>| {
+            dws[k] = Some(match dws[k].take() {
+                Some(a) => a + g,
+                None => g,
+            });
+        };
+        // `w` index of each block's first input, as in `forward`.
+        let mut starts = Vec::with_capacity(self.blocks.len());
+        let mut w_idx = 0;
+        for blk in &self.blocks {
+            starts.push(w_idx);
+            w_idx += blk.num_conv();
+        }
+        let mut dimg = dimg;
+        let mut dx_next: Option<Tensor<4>> = None;
+        for ((blk, t), &start) in self.blocks.iter().zip(&tape.blocks).zip(&starts).rev() {
+            let n = blk.num_conv();
+            let (dx_rgb, dw_rgb) = blk.torgb.ws_vjp(&t.torgb, dimg.clone());
+            add(start + n, dw_rgb);
+            let dx = match dx_next.take() {
+                Some(d) => d + dx_rgb,
+                None => dx_rgb,
+            };
+            let (dx1, dw1) = blk.conv1.ws_vjp(&t.conv1, dx);
+            add(start + n - 1, dw1);
+            if let (Some(conv0), Some(t0)) = (&blk.conv0, &t.conv0) {
+                let (dx0, dw0) = conv0.ws_vjp(t0, dx1);
+                add(start, dw0);
+                dx_next = Some(dx0);
+                dimg = upsample2d_adjoint(dimg);
+            }
+        }
+        let [b, _, _, _] = dimg.dims();
+        let device = dimg.device();
+        let dtype = dimg.dtype();
+        let w_dim = self.w_dim;
+        let parts: Vec<Tensor<3>> = dws
+            .into_iter()
+            .map(|g| {
+                g.unwrap_or_else(|| Tensor::zeros([b, w_dim], (&device, dtype)))
+                    .unsqueeze_dim::<3>(1)
+            })
+            .collect();
+        Tensor::cat(parts, 1)
     }
 }

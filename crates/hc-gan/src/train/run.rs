@@ -186,15 +186,24 @@ pub fn generate(
     ))
 }
 
-/// Write generated maps as `.npy` files `[C, R, R]` (f32) plus one preview grid, into `out`.
+/// Write generated maps as `.npy` files `[C, R, R]` (f32) with one PNG preview each
+/// (`map-00000.npy`, `map-00000.png`, …) plus a grid of all (`preview.png`), into `out`.
+/// Every file is written atomically. Returns the paths, maps first, then previews, then
+/// the grid.
 pub fn write_maps(maps: &[Vec<f64>], c: usize, r: usize, out: &Path) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(out).map_err(|e| GanError::io(out, e))?;
     let mut paths = Vec::new();
     for (i, m) in maps.iter().enumerate() {
         let p = out.join(format!("map-{i:05}.npy"));
-        let a = ndarray::Array3::from_shape_vec((c, r, r), m.iter().map(|&v| v as f32).collect())
-            .map_err(|e| GanError::Shape(e.to_string()))?;
-        ndarray_npy::write_npy(&p, &a).map_err(|e| GanError::format(&p, e.to_string()))?;
+        let a =
+            ndarray::ArrayD::from_shape_vec(vec![c, r, r], m.iter().map(|&v| v as f32).collect())
+                .map_err(|e| GanError::Shape(e.to_string()))?;
+        hc_geom::io::write_npy(&p, &a)?;
+        paths.push(p);
+    }
+    for (i, m) in maps.iter().enumerate() {
+        let p = out.join(format!("map-{i:05}.png"));
+        write_grid_png_values(m, 1, c, r, &p)?;
         paths.push(p);
     }
     let flat: Vec<f64> = maps.iter().flatten().copied().collect();

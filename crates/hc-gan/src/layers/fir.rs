@@ -63,6 +63,15 @@ pub fn upsample2d(x: Tensor<4>) -> Tensor<4> {
     conv_transpose2d(x, k, None, options)
 }
 
+/// Adjoint of [`upsample2d`] (its VJP w.r.t. the input): the stride-2 depthwise
+/// convolution with the same kernel and padding 1. `dy`: `[N, C, 2H, 2W]` → `[N, C, H, W]`.
+pub fn upsample2d_adjoint(dy: Tensor<4>) -> Tensor<4> {
+    let [_, c, _, _] = dy.dims();
+    let k = fir_kernel(c, 4.0, &dy.device());
+    let options = ConvOptions::new([2, 2], [1, 1], [1, 1], c);
+    conv2d(dy, k, None, options)
+}
+
 /// 2× FIR downsampling (`upfirdn2d` with `down = 2`, padding `(1, 1)`): blur, then keep
 /// every second sample, as one depthwise stride-2 convolution.
 ///

@@ -1,0 +1,190 @@
+//! End-to-end tests of `headcraft train` and `headcraft generate`: a tiny run on a tiny
+//! generated dataset, and bad input (missing folder, wrong map sizes) exiting non-zero with a
+//! one-line reason that names the file.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn headcraft(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_headcraft"))
+        .args(args)
+        .output()
+        .expect("the headcraft binary runs")
+}
+
+fn assert_clean_failure(out: &Output, names: &str) {
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "must fail: {stderr}");
+    assert_ne!(out.status.code(), Some(101), "panicked: {stderr}");
+    assert_eq!(
+        stderr.trim().lines().count(),
+        1,
+        "one-line reason expected: {stderr}"
+    );
+    assert!(
+        stderr.contains(names),
+        "message must name {names}: {stderr}"
+    );
+}
+
+/// `n` one-channel `res`² maps of a smooth bump, as `.npy` files in `dir`.
+fn write_maps(dir: &Path, n: usize, res: usize) {
+    std::fs::create_dir_all(dir).unwrap();
+    for i in 0..n {
+        let c = 0.3 * res as f32 + (i as f32 * 0.37) % (0.4 * res as f32);
+        let a = ndarray::ArrayD::from_shape_fn(vec![1, res, res], |ix| {
+            let (y, x) = (ix[1] as f32, ix[2] as f32);
+            (-((x - c).powi(2) + (y - c).powi(2)) / 4.0).exp()
+        });
+        hc_geom::io::write_npy(dir.join(format!("m{i:03}.npy")), &a).unwrap();
+    }
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn train_then_generate_a_tiny_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("maps");
+    write_maps(&data, 8, 8);
+    let run = tmp.path().join("run");
+    let tiny = [
+        "--latent",
+        "8",
+        "--mapping-layers",
+        "1",
+        "--channel-base",
+        "32",
+        "--channel-max",
+        "4",
+        "--batch",
+        "4",
+        "--sample-every",
+        "2",
+    ];
+    let mut args = vec![
+        "train",
+        "--data",
+        s(&data),
+        "--out",
+        s(&run),
+        "--resolution",
+        "8",
+        "--kimg",
+        "0.012",
+        "--json",
+    ];
+    args.extend(tiny);
+    let out = headcraft(&args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(summary["steps"], 3);
+    assert_eq!(summary["resolution"], 8);
+    assert!(run.join("config.json").exists() && run.join("latest.json").exists());
+    assert!(run.join("samples").join("step-00000002.png").exists());
+
+    // Resume to a longer run.
+    let mut more = vec![
+        "train",
+        "--data",
+        s(&data),
+        "--out",
+        s(&run),
+        "--kimg",
+        "0.02",
+        "--resume",
+        "--json",
+    ];
+    more.extend(tiny);
+    let out = headcraft(&more);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(summary["steps"], 5);
+
+    let gen_dir = tmp.path().join("gen");
+    let out = headcraft(&[
+        "generate",
+        "--run",
+        s(&run),
+        "--count",
+        "3",
+        "--truncation",
+        "0.7",
+        "--out",
+        s(&gen_dir),
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(summary["count"], 3);
+    let a = hc_geom::io::read_npy_f32(gen_dir.join("map-00002.npy")).unwrap();
+    assert_eq!(a.shape(), &[1, 8, 8]);
+    assert!(a.iter().all(|v| v.is_finite()));
+    assert!(gen_dir.join("map-00002.png").exists());
+    assert!(gen_dir.join("preview.png").exists());
+}
+
+#[test]
+fn train_rejects_a_missing_folder() {
+    let tmp = tempfile::tempdir().unwrap();
+    let missing = tmp.path().join("no-such-maps");
+    let run = tmp.path().join("run");
+    let out = headcraft(&["train", "--data", s(&missing), "--out", s(&run)]);
+    assert_clean_failure(&out, "no-such-maps");
+    assert!(!run.exists(), "nothing written on bad input");
+}
+
+#[test]
+fn train_rejects_maps_of_different_or_unusable_sizes() {
+    let tmp = tempfile::tempdir().unwrap();
+    // Mixed sizes: the odd one out is named.
+    let mixed = tmp.path().join("mixed");
+    write_maps(&mixed, 2, 8);
+    let odd = ndarray::ArrayD::<f32>::zeros(vec![1, 16, 16]);
+    hc_geom::io::write_npy(mixed.join("z-odd.npy"), &odd).unwrap();
+    let run = tmp.path().join("run");
+    let out = headcraft(&["train", "--data", s(&mixed), "--out", s(&run)]);
+    assert_clean_failure(&out, "z-odd.npy");
+    // Not a power of two.
+    let npot = tmp.path().join("npot");
+    write_maps(&npot, 2, 12);
+    let out = headcraft(&["train", "--data", s(&npot), "--out", s(&run)]);
+    assert_clean_failure(&out, "m000.npy");
+    // A resolution other than the requested one.
+    let good = tmp.path().join("good");
+    write_maps(&good, 2, 8);
+    let out = headcraft(&[
+        "train",
+        "--data",
+        s(&good),
+        "--out",
+        s(&run),
+        "--resolution",
+        "16",
+    ]);
+    assert_clean_failure(&out, "good");
+    assert!(!run.exists(), "nothing written on bad input");
+    // Generating from a folder that is not a run.
+    let out = headcraft(&[
+        "generate",
+        "--run",
+        s(&good),
+        "--out",
+        s(&tmp.path().join("gen")),
+    ]);
+    assert_clean_failure(&out, "config.json");
+}
