@@ -5,6 +5,8 @@
 //! - `sg2_d_step`: fakes from G without gradients, softplus(D(fake)) + softplus(−D(real)) →
 //!   backward → Adam(D).
 //! - `sg2_d_step_r1`: the same plus the exact R1 penalty (γ = 4) on the reals.
+//! - `sg2_g_step_pl`: `sg2_g_step` plus the exact path-length penalty (batch 4) through the
+//!   hand-written `J_wᵀ y` (not in the PyTorch reference bench).
 //!
 //! Compare with the PyTorch CPU reference run on the same machine (`stylegan2_bench.py`).
 
@@ -19,12 +21,15 @@ fn bench(c: &mut Criterion) {
     let device = hc_geom::backend::cpu_autodiff();
     let config = TrainConfig::for_generator(GeneratorConfig::benchmark())
         .with_batch(8)
-        .with_lr_d(2e-3);
+        .with_lr_d(2e-3)
+        // As the reference: both lr 2e-3, no lazy-regularisation rescaling.
+        .with_lazy_adam_rescale(false);
     let mut t = Trainer::new(config, &device).unwrap();
     let reals = normal_tensor(&mut StdRng::seed_from_u64(123), [8, 1, 64, 64], &device) * 0.5;
     let mut group = c.benchmark_group("stylegan2");
     group.sample_size(10);
     group.bench_function("sg2_g_step", |b| b.iter(|| t.g_step(false).unwrap()));
+    group.bench_function("sg2_g_step_pl", |b| b.iter(|| t.g_step(true).unwrap()));
     group.bench_function("sg2_d_step", |b| {
         b.iter(|| t.d_step(reals.clone(), false).unwrap())
     });

@@ -385,3 +385,49 @@ fn pca_recovers_a_low_dimensional_gaussian() {
     pca.save(&p).unwrap();
     assert_eq!(Pca::load(&p).unwrap().variances, pca.variances);
 }
+
+/// Every float parameter's values by module path.
+#[derive(Default)]
+struct ByPath {
+    path: Vec<String>,
+    values: Vec<(String, Vec<f64>)>,
+}
+impl ModuleVisitor for ByPath {
+    fn enter_module(&mut self, name: &str, _: &str) {
+        self.path.push(name.to_string());
+    }
+    fn exit_module(&mut self, _: &str, _: &str) {
+        self.path.pop();
+    }
+    fn visit_float<const D: usize>(&mut self, p: &Param<Tensor<D>>) {
+        self.values
+            .push((self.path.join("."), to_f64_vec(p.val()).unwrap()));
+    }
+}
+
+/// Gradients reach every trainable parameter of G (mapping, styles, weights, biases, noise
+/// strengths, the constant input) in a G step with path-length regularisation; only the
+/// buffers (`w_avg`, fixed noise) stay.
+#[test]
+fn a_generator_step_updates_every_trainable_parameter() {
+    let device = Device::flex().autodiff();
+    let mut t = Trainer::new(tiny_config(21), &device).unwrap();
+    let mut before = ByPath::default();
+    t.g.visit(&mut before);
+    let (_, pl) = t.g_step(true).unwrap();
+    assert!(pl.is_some_and(|p| p.is_finite() && p > 0.0), "{pl:?}");
+    let mut after = ByPath::default();
+    t.g.visit(&mut after);
+    assert_eq!(before.values.len(), after.values.len());
+    let mut trainable = 0;
+    for ((path, a), (_, b)) in before.values.iter().zip(&after.values) {
+        let changed = a.iter().zip(b).any(|(x, y)| x != y);
+        if path.ends_with("w_avg") || path.ends_with("noise_const") {
+            assert!(!changed, "buffer {path} changed");
+        } else {
+            assert!(changed, "{path} received no update");
+            trainable += 1;
+        }
+    }
+    assert!(trainable > 20, "{trainable} trainable tensors");
+}
