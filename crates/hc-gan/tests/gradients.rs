@@ -6,9 +6,10 @@ use burn::tensor::{Device, Tensor};
 use hc_gan::discriminator::Discriminator;
 use hc_gan::layers::EqualizedLinear;
 use hc_gan::layers::NoiseMode;
-use hc_gan::layers::fir::{blur, blur_input_vjp, downsample2d, upsample2d};
+use hc_gan::layers::fir::{blur, blur_input_vjp, downsample2d, upsample2d, upsample2d_adjoint};
 use hc_gan::layers::mbstd::{minibatch_stddev, minibatch_stddev_input_vjp};
 use hc_gan::layers::modconv::modulated_conv2d;
+use hc_gan::layers::modconv_vjp::modulated_conv2d_vjp;
 use hc_gan::pl::{path_jacobian_transpose, path_length_penalty};
 use hc_gan::r1::r1_penalty;
 use hc_gan::rng::tensor_from_f64;
@@ -137,6 +138,55 @@ fn fir_resampling_gradients_and_adjoint() {
         let lhs = to_f64_vec((bx * y.clone()).sum()).unwrap()[0];
         let rhs = to_f64_vec((x.clone() * blur_input_vjp(y, pad, 1.0)).sum()).unwrap()[0];
         assert!((lhs - rhs).abs() < 1e-10, "{lhs} vs {rhs}");
+    }
+    // Likewise the upsampling's adjoint: ⟨up(x), y⟩ = ⟨x, upᵀ(y)⟩.
+    let ux = upsample2d(x.clone());
+    let y = randn(10, ux.dims(), &d);
+    let lhs = to_f64_vec((ux * y.clone()).sum()).unwrap()[0];
+    let rhs = to_f64_vec((x.clone() * upsample2d_adjoint(y)).sum()).unwrap()[0];
+    assert!((lhs - rhs).abs() < 1e-10, "{lhs} vs {rhs}");
+}
+
+/// The hand-written VJPs of the modulated convolution (w.r.t. input and styles, all four
+/// modes, 3×3 and 1×1) equal autodiff's.
+#[test]
+fn hand_written_modulated_conv_vjp_equals_autodiff() {
+    let d = dev();
+    let x = randn(30, [2, 3, 5, 5], &d);
+    let s = randn(31, [2, 3], &d) + 1.0;
+    for k in [3, 1] {
+        let w = randn(32, [4, 3, k, k], &d);
+        for (up, demod) in [(false, true), (true, true), (false, false), (true, false)] {
+            if up && k == 1 {
+                continue;
+            }
+            let (xg, sg) = (x.clone().require_grad(), s.clone().require_grad());
+            let y = modulated_conv2d(xg.clone(), w.clone(), sg.clone(), demod, up);
+            let r = randn(33, y.dims(), &d);
+            let grads = (y * r.clone()).sum().backward();
+            let (dx, ds) = modulated_conv2d_vjp(&x, &w, &s, demod, up, r);
+            let (a, h) = (
+                to_f64_vec(xg.grad(&grads).unwrap()).unwrap(),
+                to_f64_vec(dx).unwrap(),
+            );
+            assert_eq!(a.len(), h.len());
+            for (p, q) in a.iter().zip(&h) {
+                assert!(
+                    (p - q).abs() < 1e-11 * (1.0 + p.abs()),
+                    "dx k {k} up {up} demod {demod}: {p} vs {q}"
+                );
+            }
+            let (a, h) = (
+                to_f64_vec(sg.grad(&grads).unwrap()).unwrap(),
+                to_f64_vec(ds).unwrap(),
+            );
+            for (p, q) in a.iter().zip(&h) {
+                assert!(
+                    (p - q).abs() < 1e-11 * (1.0 + p.abs()),
+                    "ds k {k} up {up} demod {demod}: {p} vs {q}"
+                );
+            }
+        }
     }
 }
 
