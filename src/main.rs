@@ -13,7 +13,15 @@ fn main() -> ExitCode {
         Err(err) => {
             // One line: the error and its causes, outermost first (multi-line messages
             // from parsers are folded).
-            let chain: Vec<String> = err.chain().map(|c| c.to_string()).collect();
+            // A cause already quoted at the end of its parent's message (typed errors that
+            // print "path: reason" and keep the reason as their source) is not repeated.
+            let mut chain: Vec<String> = Vec::new();
+            for cause in err.chain() {
+                let text = cause.to_string();
+                if !chain.last().is_some_and(|p| p.ends_with(&text)) {
+                    chain.push(text);
+                }
+            }
             let text = chain.join(": ");
             let folded: Vec<&str> = text
                 .lines()
