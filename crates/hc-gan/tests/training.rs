@@ -84,7 +84,9 @@ fn generated(g: &hc_gan::Generator, n: usize, seed: u64) -> Vec<Vec<f64>> {
 /// untrained 3.92e-1, trained (EMA) 3.65e-2, PCA(16) 1.31e-3, data vs data −1.2e-3,
 /// shifted data 2.74e-2. The EMA ramps up (ADA's `ema_rampup` 0.05): config F's fixed
 /// 0.995 would still hold 0.995³⁰⁰ = 22 % of the initial weights after 300 steps.
-/// Shorter runs are not yet reliable (measured 1.0e-1 after 150 steps, 1.6e-1 after 200).
+/// Seeds 4 and 5 gave trained/untrained ratios 0.18 and 0.15 (seed 3: 0.093). Cheaper
+/// variants were measured and are not reliable enough: 150 or 200 steps (ratio 0.26, 0.40),
+/// 12 channels (0.16, 0.24, 0.14 for seeds 3–5), 8 channels (0.250; 0.23 at 450 steps).
 #[test]
 fn short_run_lowers_mmd_well_below_the_untrained_generator() {
     let (res, steps) = (16usize, 300u64);
