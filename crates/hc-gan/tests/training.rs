@@ -113,8 +113,10 @@ fn short_run_lowers_mmd_well_below_the_untrained_generator() {
         .with_ema_rampup(Some(0.05));
     let dir = tempfile::tempdir().unwrap();
     let untrained = Trainer::new(config.clone(), &device).unwrap();
-    let before = map_mmd2(&feats, &generated(&untrained.g_ema, 256, 5), &held_out, bw);
+    let untrained_maps = generated(&untrained.g_ema, 256, 5);
+    let before = map_mmd2(&feats, &untrained_maps, &held_out, bw);
     let mut log = Vec::new();
+    let clock = std::time::Instant::now();
     let t = train_on(
         config,
         &data,
@@ -124,9 +126,13 @@ fn short_run_lowers_mmd_well_below_the_untrained_generator() {
         &mut |p: &Progress| log.push(p.stats),
     )
     .unwrap();
-    let after = map_mmd2(&feats, &generated(&t.g_ema, 256, 5), &held_out, bw);
+    let train_s = clock.elapsed().as_secs_f64();
+    let trained_maps = generated(&t.g_ema, 256, 5);
+    let after = map_mmd2(&feats, &trained_maps, &held_out, bw);
     let after_raw = map_mmd2(&feats, &generated(&t.g, 256, 5), &held_out, bw);
+    let clock = std::time::Instant::now();
     let pca = Pca::fit(&data.maps, 16).unwrap();
+    let pca_s = clock.elapsed().as_secs_f64();
     let pca_mmd = map_mmd2(
         &feats,
         &pca.sample(&mut StdRng::seed_from_u64(6), 256),
@@ -137,11 +143,12 @@ fn short_run_lowers_mmd_well_below_the_untrained_generator() {
         eprintln!("{s:?}");
     }
     let unit_bw = (
-        map_mmd2(&feats, &generated(&untrained.g_ema, 256, 5), &held_out, 1.0),
-        map_mmd2(&feats, &generated(&t.g_ema, 256, 5), &held_out, 1.0),
+        map_mmd2(&feats, &untrained_maps, &held_out, 1.0),
+        map_mmd2(&feats, &trained_maps, &held_out, 1.0),
     );
     eprintln!(
-        "with bandwidth 1: untrained {:.4e}, trained {:.4e}",
+        "with bandwidth 1: untrained {:.4e}, trained {:.4e}; training {train_s:.1} s, \
+         PCA fit {pca_s:.1} s",
         unit_bw.0, unit_bw.1
     );
     eprintln!(
@@ -432,4 +439,20 @@ fn a_generator_step_updates_every_trainable_parameter() {
         }
     }
     assert!(trainable > 20, "{trainable} trainable tensors");
+}
+
+/// EMA ramp-up (ADA's rule in steps): half-life at most `rampup ×` the images seen, capped by
+/// the configured decay; without ramp-up the decay is fixed.
+#[test]
+fn ema_decay_ramps_up_to_the_configured_decay() {
+    let fixed = tiny_config(1);
+    assert_eq!(fixed.ema_decay_at(0), 0.995);
+    let ramp = tiny_config(1).with_ema_rampup(Some(0.05));
+    // After s steps the half-life is 0.05·s steps: β^(0.05·s) = ½.
+    for s in [0u64, 9, 99] {
+        let b = ramp.ema_decay_at(s);
+        let half_life = 0.05 * (s + 1) as f64;
+        assert!((b.powf(half_life) - 0.5).abs() < 1e-12, "step {s}: {b}");
+    }
+    assert_eq!(ramp.ema_decay_at(100_000), 0.995);
 }
