@@ -2,6 +2,7 @@
 //! input (never a panic), and `--json` prints a machine-readable summary on stdout.
 
 mod fit;
+mod gan;
 mod mesh;
 mod output;
 mod register;
@@ -36,6 +37,10 @@ pub enum Command {
     Synth(synth::SynthArgs),
     /// Fit the procedural head model to a scan (landmark similarity, then Adam).
     Fit(fit::FitArgs),
+    /// Train StyleGAN2 on a folder of UV maps (resumable).
+    Train(gan::TrainArgs),
+    /// Sample maps from a trained run (`.npy` maps and PNG previews).
+    Generate(gan::GenerateArgs),
 }
 
 /// Run a parsed command line.
@@ -47,5 +52,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Uv(cmd) => uv::run(cmd),
         Command::Synth(args) => synth::run(&args),
         Command::Fit(args) => fit::run(&args),
+        Command::Train(args) => gan::train(&args),
+        Command::Generate(args) => gan::generate_maps(&args),
     }
 }
