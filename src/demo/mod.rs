@@ -19,8 +19,6 @@ use hc_optim::register::{Registration, RegistrationConfig, Scan, Stage, StageCon
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
-use crate::report::{Series, line_plot_png};
-
 #[derive(Debug, Args)]
 pub struct DemoArgs {
     /// Output folder (created; existing files are replaced atomically).
@@ -169,12 +167,6 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         bar.inc(1);
     })?;
     bar.finish_and_clear();
-    let history: Vec<_> = fit
-        .stage1
-        .iter()
-        .chain(&fit.stage2)
-        .flat_map(|s| s.history.iter().copied())
-        .collect();
     let stage1_mesh = match &fit.stage1 {
         Some(s) => scene.template.with_positions(
             scene
@@ -220,49 +212,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     let offsets = ndarray::ArrayD::from_shape_vec(vec![fit.offsets.len(), 3], flat)
         .context("offsets array")?;
     write_npy(out.join("offsets.npy"), &offsets)?;
-    let mut csv = String::from("stage,iteration,total,chamfer,edge,laplacian\n");
-    for (stage, s) in [(1, &fit.stage1), (2, &fit.stage2)] {
-        for r in s.iter().flat_map(|s| &s.history) {
-            csv += &format!(
-                "{stage},{},{},{},{},{}\n",
-                r.iteration, r.total, r.chamfer, r.edge, r.laplacian
-            );
-        }
-    }
-    hc_geom::io::write_atomic(out.join("loss.csv"), csv.as_bytes())?;
-    let col = |f: fn(&hc_optim::register::LossRecord) -> f64| -> Vec<f64> {
-        history.iter().map(f).collect()
-    };
-    let (total, chamfer, edge, lap) = (
-        col(|r| r.total),
-        col(|r| r.chamfer),
-        col(|r| r.edge),
-        col(|r| r.laplacian),
-    );
-    line_plot_png(
-        out.join("loss.png"),
-        &[
-            Series {
-                values: &total,
-                rgb: [0, 0, 0],
-            },
-            Series {
-                values: &chamfer,
-                rgb: [200, 40, 40],
-            },
-            Series {
-                values: &edge,
-                rgb: [40, 120, 200],
-            },
-            Series {
-                values: &lap,
-                rgb: [40, 160, 60],
-            },
-        ],
-        640,
-        360,
-        true,
-    )?;
+    crate::pipeline::register::write_loss_log(out, &fit)?;
     let config_toml = toml::to_string(&config).context("serialising the config")?;
     hc_geom::io::write_atomic(out.join("registration.toml"), config_toml.as_bytes())?;
 

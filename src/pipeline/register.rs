@@ -447,43 +447,37 @@ fn flipped_fraction(template: &TriMesh, registered: &TriMesh) -> f64 {
     flipped as f64 / a.len().max(1) as f64
 }
 
-fn write_loss_log(
+/// `loss.csv` (one row per iteration of each stage) and `loss.png` (total, data, edge and
+/// Laplacian terms over both stages, log scale; the stage-2 weights differ, so the curves
+/// jump where it starts).
+pub fn write_loss_log(
     dir: &Path,
     result: &hc_optim::register::RegistrationResult,
 ) -> anyhow::Result<()> {
     let mut csv = String::from("stage,iteration,total,chamfer,edge,laplacian\n");
-    let stages = [(1, &result.stage1), (2, &result.stage2)];
-    for (stage, r) in stages {
+    let mut history = Vec::new();
+    for (stage, r) in [(1, &result.stage1), (2, &result.stage2)] {
         for r in r.iter().flat_map(|s| &s.history) {
             csv += &format!(
                 "{stage},{},{},{},{},{}\n",
                 r.iteration, r.total, r.chamfer, r.edge, r.laplacian
             );
+            history.push(*r);
         }
     }
     hc_geom::io::write_atomic(dir.join("loss.csv"), csv.as_bytes())?;
-    let curve = |r: &Option<hc_optim::register::StageResult>| -> Vec<f64> {
-        r.iter()
-            .flat_map(|s| s.history.iter().map(|h| h.total))
-            .collect()
-    };
-    let (one, two) = (curve(&result.stage1), curve(&result.stage2));
-    line_plot_png(
-        dir.join("loss.png"),
-        &[
-            Series {
-                values: &one,
-                rgb: [200, 40, 40],
-            },
-            Series {
-                values: &two,
-                rgb: [40, 120, 200],
-            },
-        ],
-        640,
-        360,
-        true,
-    )?;
+    let col = |f: fn(&LossRecord) -> f64| -> Vec<f64> { history.iter().map(f).collect() };
+    let curves = [
+        (col(|r| r.total), [0, 0, 0]),
+        (col(|r| r.chamfer), [200, 40, 40]),
+        (col(|r| r.edge), [40, 120, 200]),
+        (col(|r| r.laplacian), [40, 160, 60]),
+    ];
+    let series: Vec<Series> = curves
+        .iter()
+        .map(|(values, rgb)| Series { values, rgb: *rgb })
+        .collect();
+    line_plot_png(dir.join("loss.png"), &series, 640, 360, true)?;
     Ok(())
 }
 
