@@ -534,7 +534,26 @@ impl ChamferTarget {
             )));
         }
         let moving = crate::tensor::tensor_to_points(x.points.clone().reshape([n, 3]))?;
-        let (fwd, bwd) = self.correspondences(&moving, options.direction)?;
+        self.chamfer_at(x, &moving, options)
+    }
+
+    /// [`Self::chamfer`] when the caller already holds `x`'s points on the CPU (`moving`,
+    /// `[N]`, equal to `x.points`): skips the read-back.
+    pub fn chamfer_at(
+        &self,
+        x: &ChamferCloud,
+        moving: &[glam::Vec3],
+        options: &ChamferOptions,
+    ) -> Result<ChamferOutput> {
+        let [b, n, _] = x.dims();
+        if b != 1 || x.lengths.is_some() || moving.len() != n {
+            return Err(GeomError::InvalidArgument(format!(
+                "a chamfer target takes one unpadded moving cloud and its {n} points, got a \
+                 batch of {b} and {} points",
+                moving.len()
+            )));
+        }
+        let (fwd, bwd) = self.correspondences(moving, options.direction)?;
         let device = x.points.device();
         let to_tensor = |v: Vec<u32>| -> Tensor<2, Int> {
             let len = v.len();

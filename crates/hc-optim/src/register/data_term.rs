@@ -54,8 +54,9 @@ impl DataTarget {
         }
     }
 
-    /// The unweighted data term `[1]` for the moving vertices `moving` (`[V, 3]`, tracked)
-    /// with their current unit normals `normals` (`[V, 3]`, constants; Chamfer pruning).
+    /// The unweighted data term `[1]` for the moving vertices `moving` (`[V, 3]`, tracked;
+    /// `points` holds the same values on the CPU) with their current unit normals `normals`
+    /// (`[V, 3]`, constants; Chamfer pruning).
     ///
     /// Point-to-surface: `mean_kept d²(v, scan) + mean_kept d²(s, template)` over pairs
     /// with `d² < max_dist2` (each direction's mean over its kept pairs, as the pruned
@@ -63,6 +64,7 @@ impl DataTarget {
     pub(crate) fn loss(
         &self,
         moving: Tensor<2>,
+        points: &[Vec3],
         normals: Tensor<2>,
         max_dist2: f64,
         max_normal_deviation: f64,
@@ -72,7 +74,7 @@ impl DataTarget {
                 let cloud = ChamferCloud::single(moving).with_normals(normals);
                 let options = ChamferOptions::headcraft(max_dist2, max_normal_deviation);
                 target
-                    .chamfer(&cloud, &options)?
+                    .chamfer_at(&cloud, points, &options)?
                     .loss
                     .ok_or_else(|| GeomError::InvalidArgument("chamfer returned no loss".into()))
             }

@@ -12,8 +12,10 @@ use burn::optim::{Adam, AdamConfig, AdamState, Optimizer};
 use burn::tensor::{DType, Device, Tensor};
 use glam::Vec3;
 use hc_geom::GeomError;
-use hc_geom::diff::{FaceIndices, UniformLaplacian, vertex_normals};
+use hc_geom::TriMesh;
+use hc_geom::diff::{FaceIndices, UniformLaplacian};
 use hc_geom::loss::{Reduction, edge_loss_headcraft, laplacian_loss_headcraft};
+use hc_geom::mesh::per_vertex_normals;
 use hc_geom::tensor::{floats_to_tensor, points_to_tensor, tensor_to_f64, tensor_to_points};
 use serde::{Deserialize, Serialize};
 
@@ -50,6 +52,8 @@ pub struct StageFitter<'a> {
     target: &'a DataTarget,
     faces: &'a FaceIndices,
     laplacian: &'a UniformLaplacian,
+    /// The template's topology (positions replaced for the CPU-side normals).
+    template: &'a TriMesh,
     base: Tensor<2>,
     mask: Tensor<2>,
     parametrisation: Parametrisation,
@@ -69,6 +73,7 @@ impl<'a> StageFitter<'a> {
         target: &'a DataTarget,
         faces: &'a FaceIndices,
         laplacian: &'a UniformLaplacian,
+        template: &'a TriMesh,
         base: Tensor<2>,
         free: &[bool],
         parametrisation: Parametrisation,
@@ -111,6 +116,7 @@ impl<'a> StageFitter<'a> {
             target,
             faces,
             laplacian,
+            template,
             base,
             mask,
             parametrisation,
@@ -150,10 +156,21 @@ impl<'a> StageFitter<'a> {
         let theta = self.theta.clone().require_grad();
         let offsets = self.offsets_of(theta.clone());
         let moving = self.base.clone() + offsets.clone();
-        let normals = vertex_normals(&moving.clone().detach(), self.faces, 1e-12);
-        let data = self
-            .target
-            .loss(moving, normals, c.max_dist2, c.max_normal_deviation)?;
+        // The search reads the positions back anyway; the pruning normals (constants) are
+        // cheaper on the CPU than as a scatter-add graph.
+        let points = tensor_to_points(moving.clone().detach())?;
+        let normals = points_to_tensor(
+            &per_vertex_normals(&self.template.with_positions(points.clone())?),
+            &moving.device(),
+            moving.dtype(),
+        );
+        let data = self.target.loss(
+            moving,
+            &points,
+            normals,
+            c.max_dist2,
+            c.max_normal_deviation,
+        )?;
         let edge = edge_loss_headcraft(&offsets, self.faces, Reduction::Mean)?;
         let lap = laplacian_loss_headcraft(&offsets, self.laplacian, 1e-12)?;
         let terms = [

@@ -124,6 +124,7 @@ impl Registration {
             &self.target,
             &self.faces,
             &self.laplacian,
+            &self.template,
             self.base(None),
             &self.stage1_free,
             Parametrisation::Vector,
@@ -158,6 +159,7 @@ impl Registration {
             &self.target,
             &self.faces,
             &self.laplacian,
+            &self.template,
             self.base(None),
             &self.stage2_free,
             Parametrisation::AlongNormals {
