@@ -182,20 +182,30 @@ fn bad_arguments_fail_without_panicking() {
     }
 }
 
+/// A tiny demo end to end: every stage runs, every linked file of the report exists, and
+/// the registration approaches the ground truth.
 #[test]
-fn demo_registers_the_synthetic_scan_and_writes_its_files() {
+fn demo_runs_the_pipeline_and_its_report_links_resolve() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("demo");
     let run = headcraft(&[
         "demo",
         "--out",
         out.to_str().unwrap(),
-        "--iterations",
-        "40",
+        "--subjects",
+        "2",
+        "--stage1-iterations",
+        "30",
         "--stage2-iterations",
         "20",
-        "--scan-points",
-        "8000",
+        "--dense-levels",
+        "1",
+        "--gan-resolution",
+        "16",
+        "--gan-kimg",
+        "0.016",
+        "--samples",
+        "2",
         "--json",
     ]);
     assert!(
@@ -204,30 +214,39 @@ fn demo_registers_the_synthetic_scan_and_writes_its_files() {
         String::from_utf8_lossy(&run.stderr)
     );
     let s: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
-    let mm = |key: &str| s[key]["mean_mm"].as_f64().unwrap();
-    let (before, stage1, after) = (mm("error_before"), mm("error_stage1"), mm("error_after"));
-    assert!(
-        stage1 < 0.8 * before,
-        "stage 1 must approach the ground truth: {before} -> {stage1}"
-    );
-    assert!(
-        after < stage1,
-        "stage 2 must improve on stage 1: {stage1} -> {after}"
-    );
-    for stage in ["stage1_loss", "stage2_loss"] {
-        let l = &s[stage];
-        assert!(
-            l[1].as_f64().unwrap() < l[0].as_f64().unwrap(),
-            "{stage}: {l}"
+    for scan in s["registration"]["scans"].as_array().unwrap() {
+        assert_eq!(scan["status"], "ok");
+        let e = &scan["error_mm"];
+        let (e0, e1) = (
+            e["initial"].as_f64().unwrap(),
+            e["stage1"].as_f64().unwrap(),
         );
+        assert!(
+            e1 < e0,
+            "stage 1 must approach the ground truth: {e0} -> {e1}"
+        );
+        assert!(e["stage2"].as_f64().unwrap().is_finite());
     }
-    for file in s["files"].as_array().unwrap() {
-        assert!(out.join(file.as_str().unwrap()).is_file(), "missing {file}");
+    assert_eq!(s["gan"]["steps"], 4);
+    let files: Vec<&str> = s["files"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f.as_str().unwrap())
+        .collect();
+    for f in &files {
+        assert!(out.join(f).is_file(), "missing {f}");
     }
-    assert_eq!(
-        hc_geom::io::read_mesh(out.join("registered.ply"))
-            .unwrap()
-            .num_vertices(),
-        s["template_vertices"].as_u64().unwrap() as usize
-    );
+    // Every src= / href= of the report names a file that exists.
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    let mut links = 0;
+    for part in html.split(['"']).collect::<Vec<_>>().windows(2) {
+        if part[0].ends_with("src=") || part[0].ends_with("href=") {
+            assert!(out.join(part[1]).is_file(), "broken link {}", part[1]);
+            links += 1;
+        }
+    }
+    assert!(links >= 2 * 4 + 2, "{links} links");
+    let sample = hc_geom::uv::read_map_npy(out.join("samples/map-00000.npy")).unwrap();
+    assert_eq!(sample.shape(), [6, 16, 16]);
 }

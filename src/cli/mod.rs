@@ -6,7 +6,7 @@ mod gan;
 mod mesh;
 mod output;
 mod register;
-mod synth;
+pub(crate) mod synth;
 mod uv;
 
 use clap::{Parser, Subcommand};

@@ -98,9 +98,13 @@ fn check(args: &SynthArgs) -> anyhow::Result<()> {
 }
 
 pub fn run(args: &SynthArgs) -> anyhow::Result<()> {
+    write_dataset(args)?.print(args.json)
+}
+
+/// Check `args`, write the dataset into a sibling staging folder and rename it into
+/// place: a failure leaves no partial dataset behind.
+pub fn write_dataset(args: &SynthArgs) -> anyhow::Result<SynthSummary> {
     check(args)?;
-    // Everything goes to a sibling folder first and is renamed at the end: a failure
-    // leaves no partial dataset behind.
     let name = args
         .out
         .file_name()
@@ -114,8 +118,7 @@ pub fn run(args: &SynthArgs) -> anyhow::Result<()> {
         name.to_string_lossy(),
         std::process::id()
     ));
-    let result = generate(args, &staging);
-    match result {
+    match generate(args, &staging) {
         Ok(summary) => {
             if args.out.exists() {
                 std::fs::remove_dir(&args.out)
@@ -123,7 +126,7 @@ pub fn run(args: &SynthArgs) -> anyhow::Result<()> {
             }
             std::fs::rename(&staging, &args.out)
                 .with_context(|| format!("moving the dataset to {}", args.out.display()))?;
-            summary.print(args.json)
+            Ok(summary)
         }
         Err(e) => {
             let _ = std::fs::remove_dir_all(&staging);

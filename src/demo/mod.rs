@@ -1,38 +1,69 @@
-//! `headcraft demo`: the main job on built-in data, as far as the pipeline exists.
+//! `headcraft demo`: the main job on built-in data, no download.
 //!
-//! Today it runs: built-in head-sized template (Butterfly subdivision) → synthetic scan with
-//! known hair displacements, noise and a hole → two-stage registration (vector offsets, then
-//! offsets along the stage-1 normals) with the paper's losses and weights → evaluation against the ground truth → meshes, offsets, a
-//! loss log and a loss-curve PNG in one folder. Later stages (UV baking, StyleGAN2, sampling,
-//! inversion, metrics) join as their crates land; `summary.json` lists which ran.
+//! synthesise a dataset of procedural heads with known hair / beard / detail
+//! displacements and scanner artefacts (`synth`) → two-stage registration of every scan
+//! with the paper's losses (`register`) → UV offset maps in the head's face/scalp layout
+//! and their 6-channel training samples → a short StyleGAN2 run on them (`train`) → new
+//! maps sampled from it (`generate`) → one folder with an `index.html` report. The later
+//! stages of the paper (sampling meshes on new identities, animation, inversion,
+//! evaluation) join as they land; `summary.json` lists what ran.
 
-mod scene;
+mod report;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use clap::Args;
-use glam::Vec3;
-use hc_geom::io::{PlyEncoding, PointCloud, write_npy, write_obj, write_ply, write_point_cloud};
-use hc_geom::spatial::MeshIndex;
-use hc_optim::register::{Registration, RegistrationConfig, Scan, Stage, StageConfig};
+use clap::{Args, ValueEnum};
+use hc_gan::GeneratorConfig;
+use hc_gan::dataset::MapDataset;
+use hc_gan::train::{Progress, TrainConfig, generate, train_on, write_maps};
+use hc_geom::subdiv::SubdivisionParams;
+use hc_optim::register::{RegistrationConfig, StageConfig};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
+
+use crate::cli::synth::{SynthArgs, write_dataset};
+use crate::pipeline::dataset::Shard;
+use crate::pipeline::register::{DatasetSummary, RegisterOptions, StageMasks, register_dataset};
+
+/// Settings presets: `fast` runs in minutes on 2 CPU cores; `paper` uses the paper's
+/// iteration counts, the full head, 1024² maps and 256² training samples (for a GPU).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Serialize)]
+pub enum Profile {
+    Fast,
+    Paper,
+}
 
 #[derive(Debug, Args)]
 pub struct DemoArgs {
     /// Output folder (created; existing files are replaced atomically).
     #[arg(long, default_value = "demo-out")]
     pub out: PathBuf,
-    /// Stage-1 Adam iterations (the paper uses 1000).
-    #[arg(long, default_value_t = 300)]
-    pub iterations: usize,
-    /// Stage-2 Adam iterations (the paper uses 1000; 0 skips stage 2).
-    #[arg(long, default_value_t = 300)]
-    pub stage2_iterations: usize,
-    /// Number of scan points sampled from the ground-truth surface.
-    #[arg(long, default_value_t = 40_000)]
-    pub scan_points: usize,
+    /// Settings preset; the flags below override it.
+    #[arg(long, value_enum, default_value = "fast")]
+    pub profile: Profile,
+    /// Synthetic subjects (one neutral scan each).
+    #[arg(long)]
+    pub subjects: Option<usize>,
+    /// Stage-1 Adam iterations (the paper: 1000).
+    #[arg(long)]
+    pub stage1_iterations: Option<usize>,
+    /// Stage-2 Adam iterations (the paper: 1000).
+    #[arg(long)]
+    pub stage2_iterations: Option<usize>,
+    /// Side of the GAN's 6-channel training samples (a power of two; the paper: 256).
+    #[arg(long)]
+    pub gan_resolution: Option<usize>,
+    /// Thousands of training maps shown to the GAN.
+    #[arg(long)]
+    pub gan_kimg: Option<f64>,
+    /// Uniform Butterfly levels from the coarse head to the registered template (default:
+    /// 2 in the fast profile; the paper profile uses HeadCraft's adaptive subdivision).
+    #[arg(long)]
+    pub dense_levels: Option<u32>,
+    /// Maps sampled from the trained GAN.
+    #[arg(long, default_value_t = 8)]
+    pub samples: usize,
     /// Seed of every random choice.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -41,219 +72,285 @@ pub struct DemoArgs {
     pub json: bool,
 }
 
-/// Surface error of a mesh's vertices against a reference surface (millimetres).
-#[derive(Debug, Serialize)]
-pub struct SurfaceError {
-    pub mean_mm: f64,
-    pub median_mm: f64,
-    pub max_mm: f64,
+/// The settings a run uses, after the profile and the flags.
+#[derive(Clone, Debug, Serialize)]
+pub struct DemoSettings {
+    pub profile: Profile,
+    pub subjects: usize,
+    pub coarse_head: bool,
+    pub stage1_iterations: usize,
+    pub stage2_iterations: usize,
+    pub subdivision: SubdivisionParams,
+    pub map_resolution: usize,
+    pub gan_resolution: usize,
+    pub gan_kimg: f64,
+    pub samples: usize,
+    pub seed: u64,
 }
 
+impl DemoArgs {
+    fn settings(&self) -> anyhow::Result<DemoSettings> {
+        let paper = self.profile == Profile::Paper;
+        let s = DemoSettings {
+            profile: self.profile,
+            subjects: self.subjects.unwrap_or(if paper { 32 } else { 4 }),
+            coarse_head: !paper,
+            stage1_iterations: self
+                .stage1_iterations
+                .unwrap_or(if paper { 1000 } else { 300 }),
+            stage2_iterations: self
+                .stage2_iterations
+                .unwrap_or(if paper { 1000 } else { 200 }),
+            subdivision: match (self.dense_levels, paper) {
+                (Some(levels), _) => SubdivisionParams::Uniform { levels },
+                (None, true) => SubdivisionParams::HEADCRAFT,
+                (None, false) => SubdivisionParams::Uniform { levels: 2 },
+            },
+            map_resolution: if paper { 1024 } else { 256 },
+            gan_resolution: self.gan_resolution.unwrap_or(if paper { 256 } else { 32 }),
+            gan_kimg: self.gan_kimg.unwrap_or(if paper { 2000.0 } else { 2.0 }),
+            samples: self.samples,
+            seed: self.seed,
+        };
+        if matches!(s.subdivision, SubdivisionParams::Uniform { levels } if levels > 3) {
+            anyhow::bail!("--dense-levels must be at most 3");
+        }
+        if s.subjects == 0 || s.samples == 0 {
+            anyhow::bail!("--subjects and --samples must be positive");
+        }
+        if !(s.gan_resolution.is_power_of_two() && (8..=1024).contains(&s.gan_resolution)) {
+            anyhow::bail!(
+                "--gan-resolution must be a power of two in 8..=1024, got {}",
+                s.gan_resolution
+            );
+        }
+        if !(s.gan_kimg.is_finite() && s.gan_kimg > 0.0) {
+            anyhow::bail!("--gan-kimg must be positive, got {}", s.gan_kimg);
+        }
+        Ok(s)
+    }
+}
+
+/// What the demo reports (and writes as `summary.json`).
 #[derive(Debug, Serialize)]
 pub struct DemoSummary {
     pub out: PathBuf,
-    pub template_vertices: usize,
-    pub scan_points: usize,
-    pub iterations: usize,
-    pub stage2_iterations: usize,
-    /// First and last total loss of each stage (their weights differ, so they are kept apart).
-    pub stage1_loss: [f64; 2],
-    pub stage2_loss: [f64; 2],
-    /// Template vertices (in the fitted region) to the ground-truth surface: before, after
-    /// stage 1 and after stage 2.
-    pub error_before: SurfaceError,
-    pub error_stage1: SurfaceError,
-    pub error_after: SurfaceError,
+    pub settings: DemoSettings,
+    pub seconds: f64,
+    /// Per scan: status, times, final losses, and the mean distance to the ground-truth
+    /// displaced surface before / after stage 1 / after stage 2 (mm).
+    pub registration: DatasetSummary,
+    pub gan: GanSummary,
     pub stages_run: Vec<&'static str>,
     pub stages_pending: Vec<&'static str>,
-    pub files: Vec<&'static str>,
+    /// Every file of the report, relative to `out`.
+    pub files: Vec<String>,
+}
+
+#[derive(Debug, Serialize)]
+pub struct GanSummary {
+    pub maps: usize,
+    pub resolution: usize,
+    pub steps: u64,
+    pub g_loss: f64,
+    pub d_loss: f64,
+    pub seconds: f64,
 }
 
 impl crate::cli::Report for DemoSummary {
     fn text(&self) -> String {
-        format!(
-            "demo written to {}\n  template {} vertices, scan {} points, {} + {} iterations\n  \
-             stage-1 loss {:.4} -> {:.4}\n  fitted-region error vs ground truth: mean {:.2} mm -> \
-             {:.2} mm (stage 1) -> {:.2} mm (stage 2) \
-             (median {:.2} -> {:.2}, max {:.2} -> {:.2})\n  pending stages: {}",
+        let mut t = format!(
+            "demo ({:?} profile) written to {} in {:.0} s\n",
+            self.settings.profile,
             self.out.display(),
-            self.template_vertices,
-            self.scan_points,
-            self.iterations,
-            self.stage2_iterations,
-            self.stage1_loss[0],
-            self.stage1_loss[1],
-            self.error_before.mean_mm,
-            self.error_stage1.mean_mm,
-            self.error_after.mean_mm,
-            self.error_before.median_mm,
-            self.error_after.median_mm,
-            self.error_before.max_mm,
-            self.error_after.max_mm,
+            self.seconds
+        );
+        for s in &self.registration.scans {
+            if let Some(e) = s.error_mm {
+                t += &format!(
+                    "  {}/{}: error to ground truth {:.2} mm -> {:.2} mm (stage 1) -> {:.2} mm (stage 2)\n",
+                    s.subject,
+                    s.expression,
+                    e.initial,
+                    e.stage1.unwrap_or(f64::NAN),
+                    e.stage2.unwrap_or(f64::NAN)
+                );
+            }
+        }
+        t += &format!(
+            "  StyleGAN2: {} maps of {}², {} steps (G {:.3}, D {:.3}) in {:.0} s\n",
+            self.gan.maps,
+            self.gan.resolution,
+            self.gan.steps,
+            self.gan.g_loss,
+            self.gan.d_loss,
+            self.gan.seconds
+        );
+        t += &format!(
+            "  report: {}\n  pending stages: {}",
+            self.out.join("index.html").display(),
             self.stages_pending.join(", ")
-        )
-    }
-}
-
-/// The first and last total loss of a stage (zeros when it did not run).
-fn first_last(stage: &Option<hc_optim::register::StageResult>) -> [f64; 2] {
-    let h = stage.as_ref().map_or(&[][..], |s| &s.history[..]);
-    [
-        h.first().map_or(0.0, |r| r.total),
-        h.last().map_or(0.0, |r| r.total),
-    ]
-}
-
-fn surface_error(index: &MeshIndex, points: &[Vec3]) -> SurfaceError {
-    let mut d: Vec<f64> = index
-        .closest_points(points)
-        .iter()
-        .map(|c| (c.dist2 as f64).sqrt() * 1000.0)
-        .collect();
-    d.sort_by(f64::total_cmp);
-    let n = d.len().max(1) as f64;
-    SurfaceError {
-        mean_mm: d.iter().sum::<f64>() / n,
-        median_mm: d.get(d.len() / 2).copied().unwrap_or(0.0),
-        max_mm: d.last().copied().unwrap_or(0.0),
+        );
+        t
     }
 }
 
 pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
-    if args.iterations == 0 || args.scan_points == 0 {
-        anyhow::bail!("--iterations and --scan-points must be positive");
-    }
+    let settings = args.settings()?;
     let out = &args.out;
+    let start = std::time::Instant::now();
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let scene = scene::build(args.scan_points, args.seed)?;
+    // Each stage writes into its own folder, replaced whole on a re-run.
+    let data = fresh_dir(&out.join("data"))?;
+    write_dataset(&SynthArgs {
+        count: settings.subjects,
+        out: data.clone(),
+        seed: settings.seed,
+        expressions: 1,
+        pixel_mm: 1.5,
+        noise_mm: 0.2,
+        dense_levels: 2,
+        coarse: settings.coarse_head,
+        json: false,
+    })
+    .context("synthesising the dataset")?;
 
-    // The hair region moves (the paper's stage-1 mask); the lower face stays fixed.
-    let free: Vec<bool> = scene
-        .template
-        .positions()
-        .iter()
-        .map(|p| p.z > 0.0)
-        .collect();
-    let config = RegistrationConfig {
-        stage1: StageConfig {
-            iterations: args.iterations,
-            seed: args.seed,
-            ..StageConfig::paper_stage1()
+    let registrations = fresh_dir(&out.join("registrations"))?;
+    let options = RegisterOptions {
+        registration: RegistrationConfig {
+            stage1: StageConfig {
+                iterations: settings.stage1_iterations,
+                ..StageConfig::paper_stage1()
+            },
+            stage2: StageConfig {
+                iterations: settings.stage2_iterations,
+                ..StageConfig::paper_stage2()
+            },
+            ..RegistrationConfig::default()
         },
-        stage2: StageConfig {
-            iterations: args.stage2_iterations,
-            seed: args.seed ^ 1,
-            ..StageConfig::paper_stage2()
+        input_scale: 1.0,
+        masks: StageMasks::Regions {
+            file: data.join("regions.json"),
+            stage1: ["scalp", "backside", "neck"].map(String::from).to_vec(),
+            stage2_frozen: [
+                "left_ear",
+                "right_ear",
+                "left_eyeball",
+                "right_eyeball",
+                "inner_mouth",
+            ]
+            .map(String::from)
+            .to_vec(),
         },
-        ..RegistrationConfig::default()
+        subdivision: settings.subdivision,
+        layout: Some(data.join("template.obj")),
+        map_resolution: settings.map_resolution,
+        training_size: settings.gan_resolution,
+        ..RegisterOptions::default()
     };
-    let total = args.iterations + args.stage2_iterations;
-    let bar = ProgressBar::new(total as u64).with_style(
-        ProgressStyle::with_template("{prefix} {bar:40} {pos}/{len} loss {msg} [{elapsed}]")
-            .map_err(|e| anyhow::anyhow!("progress style: {e}"))?,
-    );
     let device = hc_geom::backend::cpu_autodiff();
-    let scan = Scan::from_points(scene.scan_points.clone(), scene.scan_normals.clone())?;
-    // Stage 2 may move every vertex: the built-in head has no ears or eyeballs to pin.
-    let everywhere = vec![true; free.len()];
     let registration =
-        Registration::new(&scene.template, &scan, &free, &everywhere, &config, &device)?;
-    let fit = registration.run(|stage, r| {
-        bar.set_prefix(match stage {
-            Stage::One => "stage 1",
-            Stage::Two => "stage 2",
-        });
-        bar.set_message(format!("{:.4}", r.total));
-        bar.inc(1);
-    })?;
-    bar.finish_and_clear();
-    let stage1_mesh = match &fit.stage1 {
-        Some(s) => scene.template.with_positions(
-            scene
-                .template
-                .positions()
-                .iter()
-                .zip(&s.offsets)
-                .map(|(p, d)| *p + *d)
-                .collect(),
-        )?,
-        None => scene.template.clone(),
-    };
+        register_dataset(&data, &registrations, Shard::ALL, false, &options, &device)?;
+    if registration.count("failed") > 0 {
+        anyhow::bail!(
+            "{} of {} demo scans failed to register (see {})",
+            registration.count("failed"),
+            registration.scans.len(),
+            registrations.join("summary.json").display()
+        );
+    }
 
-    let gt_index = MeshIndex::build(&scene.ground_truth)?;
-    let region = |m: &hc_geom::TriMesh| -> Vec<Vec3> {
-        m.positions()
-            .iter()
-            .zip(&free)
-            .filter(|(_, f)| **f)
-            .map(|(p, _)| *p)
-            .collect()
-    };
-    let error_before = surface_error(&gt_index, &region(&scene.template));
-    let error_stage1 = surface_error(&gt_index, &region(&stage1_mesh));
-    let error_after = surface_error(&gt_index, &region(&fit.registered));
+    // The training samples, one folder of maps.
+    let maps_dir = fresh_dir(&out.join("maps"))?;
+    for s in &registration.scans {
+        let from = registrations
+            .join(&s.subject)
+            .join(&s.expression)
+            .join("training_sample.npy");
+        let to = maps_dir.join(format!("{}_{}.npy", s.subject, s.expression));
+        std::fs::copy(&from, &to).with_context(|| format!("copying {}", from.display()))?;
+    }
+    let gan = train_gan(&settings, &maps_dir, &fresh_dir(&out.join("gan"))?)?;
+    let samples = fresh_dir(&out.join("samples"))?;
+    let cpu = hc_geom::backend::device(hc_geom::backend::BackendKind::Cpu)?;
+    let (maps, c, r) = generate(&out.join("gan"), settings.samples, 1.0, settings.seed, &cpu)?;
+    write_maps(&maps, c, r, &samples)?;
 
-    write_obj(out.join("template.obj"), &scene.template)?;
-    write_ply(
-        out.join("ground_truth.ply"),
-        &scene.ground_truth,
-        PlyEncoding::BinaryLittleEndian,
-    )?;
-    write_point_cloud(
-        out.join("scan.ply"),
-        &PointCloud::new(scene.scan_points.clone(), Some(scene.scan_normals.clone()))?,
-    )?;
-    write_ply(
-        out.join("registered.ply"),
-        &fit.registered,
-        PlyEncoding::BinaryLittleEndian,
-    )?;
-    let flat: Vec<f32> = fit.offsets.iter().flat_map(|d| d.to_array()).collect();
-    let offsets = ndarray::ArrayD::from_shape_vec(vec![fit.offsets.len(), 3], flat)
-        .context("offsets array")?;
-    write_npy(out.join("offsets.npy"), &offsets)?;
-    crate::pipeline::register::write_loss_log(out, &fit)?;
-    let config_toml = toml::to_string(&config).context("serialising the config")?;
-    hc_geom::io::write_atomic(out.join("registration.toml"), config_toml.as_bytes())?;
-
-    let summary = DemoSummary {
+    let mut summary = DemoSummary {
         out: out.clone(),
-        template_vertices: scene.template.num_vertices(),
-        scan_points: scene.scan_points.len(),
-        iterations: args.iterations,
-        stage2_iterations: args.stage2_iterations,
-        stage1_loss: first_last(&fit.stage1),
-        stage2_loss: first_last(&fit.stage2),
-        error_before,
-        error_stage1,
-        error_after,
+        settings,
+        seconds: 0.0,
+        registration,
+        gan,
         stages_run: vec![
-            "synthetic scan",
-            "butterfly subdivision",
-            "stage-1 registration",
-            "stage-2 registration",
+            "synthetic dataset (procedural heads, multi-view scans)",
+            "two-stage registration",
+            "UV offset maps and training samples",
+            "StyleGAN2 training",
+            "map sampling",
         ],
         stages_pending: vec![
-            "procedural head model",
-            "UV baking",
-            "StyleGAN2 training",
-            "sampling and animation",
+            "meshes on new identities and animation",
             "inversion",
             "evaluation",
         ],
-        files: vec![
-            "template.obj",
-            "ground_truth.ply",
-            "scan.ply",
-            "registered.ply",
-            "offsets.npy",
-            "loss.csv",
-            "loss.png",
-            "registration.toml",
-            "summary.json",
-        ],
+        files: Vec::new(),
     };
+    summary.seconds = start.elapsed().as_secs_f64();
+    summary.files = report::write_index(out, &summary)?;
     let json = serde_json::to_string_pretty(&summary)?;
     hc_geom::io::write_atomic(out.join("summary.json"), json.as_bytes())?;
     crate::cli::Report::print(&summary, args.json)
+}
+
+/// A small StyleGAN2 (config F's structure, narrow layers) on the training samples.
+fn train_gan(settings: &DemoSettings, maps: &Path, run: &Path) -> anyhow::Result<GanSummary> {
+    let data = MapDataset::load(maps).with_context(|| format!("reading {}", maps.display()))?;
+    let paper = settings.profile == Profile::Paper;
+    let g = GeneratorConfig::new()
+        .with_z_dim(if paper { 512 } else { 64 })
+        .with_w_dim(if paper { 512 } else { 64 })
+        .with_mapping_layers(if paper { 4 } else { 2 })
+        .with_resolution(data.resolution)
+        .with_channels(data.channels)
+        .with_channel_base(if paper { 16384 } else { 512 })
+        .with_channel_max(if paper { 512 } else { 64 });
+    let config = TrainConfig::for_generator(g)
+        .with_batch(if paper { 8 } else { 4 })
+        .with_kimg(settings.gan_kimg)
+        .with_seed(settings.seed)
+        .with_sample_every(0)
+        .with_checkpoint_every(u64::MAX); // one checkpoint, at the end
+    config.validate()?;
+    let bar = ProgressBar::new(config.total_steps()).with_style(
+        ProgressStyle::with_template("train {bar:40} {pos}/{len} G {msg} [{elapsed} < {eta}]")
+            .map_err(|e| anyhow::anyhow!("progress style: {e}"))?,
+    );
+    let device = hc_geom::backend::cpu_autodiff();
+    let start = std::time::Instant::now();
+    let mut last = None;
+    let t = train_on(config, &data, run, false, &device, &mut |p: &Progress| {
+        bar.set_position(p.stats.step);
+        bar.set_message(format!("{:.3} D {:.3}", p.stats.g_loss, p.stats.d_loss));
+        last = Some(p.stats);
+    })?;
+    bar.finish_and_clear();
+    let stats = last.unwrap_or_default();
+    Ok(GanSummary {
+        maps: data.len(),
+        resolution: data.resolution,
+        steps: t.step,
+        g_loss: stats.g_loss,
+        d_loss: stats.d_loss,
+        seconds: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// `dir`, emptied (a re-run replaces a stage's outputs whole).
+fn fresh_dir(dir: &Path) -> anyhow::Result<PathBuf> {
+    if dir.exists() {
+        std::fs::remove_dir_all(dir).with_context(|| format!("clearing {}", dir.display()))?;
+    }
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    Ok(dir.to_path_buf())
 }

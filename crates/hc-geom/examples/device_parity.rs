@@ -72,14 +72,20 @@ fn normals(dev: &Device) -> (Vec<f64>, Vec<f64>) {
     let m = mesh();
     let fi = FaceIndices::new(m.num_vertices(), m.faces(), dev).unwrap();
     let x = input(dev);
-    let w = points_to_tensor(&vec![Vec3::new(0.3, -0.7, 0.2); m.num_vertices()], dev, DType::F32);
+    let w = points_to_tensor(
+        &vec![Vec3::new(0.3, -0.7, 0.2); m.num_vertices()],
+        dev,
+        DType::F32,
+    );
     let y = (vertex_normals(&x, &fi, 1e-12) * w).sum();
     grad_of(&x, y)
 }
 
 fn uv_sampler(dev: &Device) -> (Vec<f64>, Vec<f64>) {
     let (h, w) = (32, 48);
-    let values: Vec<f64> = (0..3 * h * w).map(|i| ((i * 7919) % 101) as f64 / 101.0).collect();
+    let values: Vec<f64> = (0..3 * h * w)
+        .map(|i| ((i * 7919) % 101) as f64 / 101.0)
+        .collect();
     let map = floats_to_tensor(values, [1, 3, h, w], dev, DType::F32).require_grad();
     let uvs: Vec<Vec2> = (0..200)
         .map(|i| Vec2::new((i as f32 * 0.618).fract(), (i as f32 * 0.377).fract()))
@@ -90,7 +96,10 @@ fn uv_sampler(dev: &Device) -> (Vec<f64>, Vec<f64>) {
         dev,
         DType::F32,
     );
-    let y = sample_bilinear(map.clone(), uv).unwrap().powi_scalar(2).sum();
+    let y = sample_bilinear(map.clone(), uv)
+        .unwrap()
+        .powi_scalar(2)
+        .sum();
     let value = tensor_to_f64(y.clone().detach()).unwrap();
     let g = map.grad(&y.backward()).unwrap();
     (value, tensor_to_f64(g).unwrap())
@@ -125,7 +134,10 @@ fn main() {
         let (vc, gc) = k(&cpu);
         let (vg, gg) = k(&gpu);
         let (dv, dg) = (max_rel(&vc, &vg), max_rel(&gc, &gg));
-        println!("{name:40} value {:.6e} rel diff {dv:.2e}, gradient rel diff {dg:.2e}", vc[0]);
+        println!(
+            "{name:40} value {:.6e} rel diff {dv:.2e}, gradient rel diff {dg:.2e}",
+            vc[0]
+        );
         worst = worst.max(dv).max(dg);
     }
     println!("worst relative difference {worst:.2e}");

@@ -1,0 +1,115 @@
+//! The demo's `index.html`: scans beside their registrations, UV maps, loss curves and
+//! the GAN's samples, with the numbers of `summary.json` as tables. Links are relative, so
+//! the folder can be moved or served as it is.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use super::DemoSummary;
+
+/// Write `out/index.html` for `summary`; returns every file it links (relative to `out`),
+/// `index.html` and `summary.json` included. Errors if a linked file is missing.
+pub fn write_index(out: &Path, summary: &DemoSummary) -> anyhow::Result<Vec<String>> {
+    let mut files = Vec::new();
+    let mut link = |rel: String| -> anyhow::Result<String> {
+        anyhow::ensure!(out.join(&rel).is_file(), "{}: missing from the report", rel);
+        files.push(rel.clone());
+        Ok(rel)
+    };
+    let mut h = String::new();
+    h += "<!doctype html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\
+          <title>headcraft demo</title><style>\
+          body{font-family:sans-serif;margin:2em;max-width:1200px}\
+          img{max-width:100%;border:1px solid #ccc}\
+          table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:4px 8px;text-align:right}\
+          .row{display:flex;gap:1em;align-items:flex-start}.row>div{flex:1}\
+          </style></head><body>\n<h1>headcraft demo</h1>\n";
+    let st = &summary.settings;
+    writeln!(
+        h,
+        "<p>{:?} profile: {} synthetic subjects, {} + {} registration iterations, \
+         {}² UV maps, StyleGAN2 on {}² training samples ({} kimg). {:.0} s in all.</p>",
+        st.profile,
+        st.subjects,
+        st.stage1_iterations,
+        st.stage2_iterations,
+        st.map_resolution,
+        st.gan_resolution,
+        st.gan_kimg,
+        summary.seconds
+    )?;
+
+    h += "<h2>Registration</h2>\n<p>Mean distance from the registered template to the \
+          ground-truth displaced head (mm, FLAME scale).</p>\n<table><tr><th>scan</th>\
+          <th>status</th><th>seconds</th><th>initial</th><th>stage 1</th><th>stage 2</th>\
+          <th>flipped faces</th></tr>\n";
+    let mm = |v: Option<f64>| v.map_or("–".into(), |v| format!("{v:.3}"));
+    for s in &summary.registration.scans {
+        let e = s.error_mm;
+        writeln!(
+            h,
+            "<tr><td>{}/{}</td><td>{}</td><td>{:.1}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            s.subject,
+            s.expression,
+            s.status,
+            s.seconds,
+            mm(e.map(|e| e.initial)),
+            mm(e.and_then(|e| e.stage1)),
+            mm(e.and_then(|e| e.stage2)),
+            s.flipped_face_fraction
+                .map_or("–".into(), |f| format!("{:.3}%", 100.0 * f)),
+        )?;
+    }
+    h += "</table>\n";
+    for s in &summary.registration.scans {
+        let id = format!("{}/{}", s.subject, s.expression);
+        writeln!(h, "<h3>{id}</h3>\n<div class=\"row\">")?;
+        let figures = [
+            (format!("data/{id}/preview.png"), "scan (front, side)"),
+            (
+                format!("registrations/{id}/renders.png"),
+                "template (top) and registration (bottom)",
+            ),
+            (
+                format!("registrations/{id}/offset_map_preview.png"),
+                "UV offset map (face half left, scalp half right)",
+            ),
+            (
+                format!("registrations/{id}/loss.png"),
+                "loss terms over both stages (log scale)",
+            ),
+        ];
+        for (rel, caption) in figures {
+            let rel = link(rel)?;
+            writeln!(
+                h,
+                "<div><img src=\"{rel}\" alt=\"{caption}\"><br>{caption}</div>"
+            )?;
+        }
+        h += "</div>\n";
+    }
+
+    let g = &summary.gan;
+    writeln!(
+        h,
+        "<h2>StyleGAN2</h2>\n<p>{} training maps of 6×{}², {} steps in {:.0} s; final \
+         losses G {:.3}, D {:.3}.</p>",
+        g.maps, g.resolution, g.steps, g.seconds, g.g_loss, g.d_loss
+    )?;
+    let grid = link("samples/preview.png".into())?;
+    writeln!(
+        h,
+        "<p><img src=\"{grid}\" alt=\"generated maps\"><br>maps sampled from the \
+         trained generator</p>"
+    )?;
+    writeln!(
+        h,
+        "<h2>Pending</h2>\n<p>{}</p>\n<p>Numbers: <a href=\"summary.json\">summary.json</a>.\
+         </p>\n</body></html>",
+        summary.stages_pending.join(", ")
+    )?;
+    hc_geom::io::write_atomic(out.join("index.html"), h.as_bytes())?;
+    files.push("index.html".into());
+    files.push("summary.json".into());
+    Ok(files)
+}
