@@ -14,7 +14,7 @@ use hc_geom::diff::{
 use hc_geom::gradcheck::{Difference, GradCheckOptions, check_gradient, f64_tensor};
 use hc_geom::loss::{
     ChamferCloud, ChamferDirection, ChamferOptions, FacePairs, MeshEdges, Reduction,
-    chamfer_distance, edge_length_loss, edge_loss_headcraft, laplacian_loss_cotan,
+    chamfer_distance, edge_length_loss, edge_loss_headcraft, geman_mcclure, laplacian_loss_cotan,
     laplacian_loss_headcraft, laplacian_loss_uniform, normal_consistency_loss,
     point_to_fixed_surface_distance, samples_to_moving_surface_distance,
 };
@@ -362,6 +362,26 @@ proptest! {
         prop_assume!(samples.chunks_exact(3).all(|p| closest_gap(p, &vals(x.clone()), &faces) > 1e-4));
         prop_assume!(closest_feature_stable(&samples, &vals(x.clone()), &faces, false, 1e-3));
         check!(f, &x);
+    }
+
+    /// The Geman–McClure kernel of squared point-to-point distances, weighted and not,
+    /// w.r.t. the points; and its value is bounded by c² and equals d² to first order.
+    #[test]
+    fn geman_mcclure_matches_finite_differences(seed in any::<u64>(), scale in 0.05f64..2.0) {
+        let d = dev();
+        let mut rng = StdRng::seed_from_u64(seed);
+        let (a, b) = (random_cloud(10, &mut rng), random_cloud(10, &mut rng));
+        let target = f64_tensor(b, [10, 3], &d);
+        let w = f64_tensor((0..10).map(|_| rng.random_range(0.0..2.0)).collect(), [10], &d);
+        let x = f64_tensor(a, [10, 3], &d);
+        let d2 = |x: Tensor<2>| (x - target.clone()).powi_scalar(2).sum_dim(1).reshape([10]);
+        check!(|x| geman_mcclure(d2(x), scale, None, Reduction::Mean).unwrap(), &x);
+        check!(|x| geman_mcclure(d2(x), scale, Some(w.clone()), Reduction::Sum).unwrap(), &x);
+        let rho = vals(geman_mcclure(d2(x.clone()), scale, None, Reduction::None).unwrap().reshape([10, 1]));
+        let raw = vals(d2(x).reshape([10, 1]));
+        for (r, q) in rho.iter().zip(&raw) {
+            prop_assert!(*r <= scale * scale && *r <= *q + 1e-12);
+        }
     }
 
     /// Masked points get exactly zero gradient from their direction (f64 for exactness).

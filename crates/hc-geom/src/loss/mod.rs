@@ -14,6 +14,7 @@ pub mod edge;
 pub mod laplacian;
 pub mod normal_consistency;
 pub mod point_to_surface;
+pub mod robust;
 
 pub use chamfer::{
     ChamferCloud, ChamferDirection, ChamferOptions, ChamferOutput, ChamferSide, ChamferTarget,
@@ -26,6 +27,7 @@ pub use point_to_surface::{
     FixedSurface, MovingSurface, SurfaceDistances, point_to_fixed_surface_distance,
     samples_to_moving_surface_distance,
 };
+pub use robust::geman_mcclure;
 
 use burn::tensor::Tensor;
 

@@ -31,7 +31,7 @@
 use burn::optim::{AdamConfig, Optimizer};
 use burn::tensor::{Device, Tensor};
 use glam::{Mat3, Quat, Vec3};
-use hc_geom::loss::{FixedSurface, MovingSurface, Reduction};
+use hc_geom::loss::{FixedSurface, MovingSurface, Reduction, geman_mcclure};
 use hc_geom::spatial::PointIndex;
 use hc_geom::tensor::{floats_to_tensor, points_to_tensor, tensor_to_f64};
 use hc_geom::{GeomError, TriMesh};
@@ -270,7 +270,6 @@ pub fn fit_head(
     order.truncate(config.max_scan_samples.max(1));
     let samples: Vec<Vec3> = order.iter().map(|&i| scan_m.positions()[i]).collect();
     let moving = MovingSurface::new(&model.template().mesh, &device)?;
-    let c2 = (config.robust_scale * 1e3).powi(2);
     // Which model vertices the surface terms see (all, or the configured regions).
     let region_mask: Option<Vec<bool>> = if config.surface_regions.is_empty() {
         None
@@ -293,13 +292,14 @@ pub fn fit_head(
     });
     let template_faces = model.template().mesh.faces().to_vec();
     // Weighted mean of the Geman–McClure kernel of squared distances (m²).
-    let gm = |d2_m2: Tensor<1>, w: Option<Tensor<1>>| -> Tensor<1> {
-        let d2 = d2_m2.mul_scalar(1e6);
-        let rho = d2.clone().mul_scalar(c2) / d2.add_scalar(c2);
-        match w {
-            None => rho.mean(),
-            Some(w) => (rho * w.clone()).sum() / w.sum().clamp_min(1.0),
-        }
+    let gm = |d2_m2: Tensor<1>, w: Option<Tensor<1>>| -> Result<Tensor<1>> {
+        let scale_mm = config.robust_scale * 1e3;
+        Ok(geman_mcclure(
+            d2_m2.mul_scalar(1e6),
+            scale_mm,
+            w,
+            Reduction::Mean,
+        )?)
     };
 
     let adam = AdamConfig::new().with_epsilon(1e-8).build();
@@ -351,7 +351,7 @@ pub fn fit_head(
             });
             terms.push((
                 1,
-                gm(s2m.distance, sample_weights).mul_scalar(config.scan_to_model_weight),
+                gm(s2m.distance, sample_weights)?.mul_scalar(config.scan_to_model_weight),
             ));
             let m2s = match (&fixed, &point_index) {
                 (Some(f), _) => f.distances(&v2, None, Reduction::None)?.distance,
@@ -368,7 +368,7 @@ pub fn fit_head(
             };
             terms.push((
                 2,
-                gm(m2s, vertex_weights.clone()).mul_scalar(config.model_to_scan_weight),
+                gm(m2s, vertex_weights.clone())?.mul_scalar(config.model_to_scan_weight),
             ));
         }
         let prior = (xg.clone().powi_scalar(2) * prior_t.clone()).sum()
