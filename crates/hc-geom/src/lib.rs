@@ -15,6 +15,7 @@ pub mod gradcheck;
 pub mod io;
 pub mod loss;
 pub mod mesh;
+pub mod metrics;
 pub mod render;
 pub mod sampling;
 pub mod spatial;
