@@ -1,6 +1,7 @@
 //! Argument parsing and dispatch. Every command exits non-zero with a one-line reason on bad
 //! input (never a panic), and `--json` prints a machine-readable summary on stdout.
 
+mod eval;
 mod fit;
 mod gan;
 mod mesh;
@@ -41,6 +42,11 @@ pub enum Command {
     Train(gan::TrainArgs),
     /// Sample maps from a trained run (`.npy` maps and PNG previews).
     Generate(gan::GenerateArgs),
+    /// Table-1 metrics (MMD, COV, 1-NNA, JSD) of methods' meshes against reference meshes.
+    Eval(eval::EvalArgs),
+    /// Baselines for `eval`: template-only heads, PCA-sampled UV maps.
+    #[command(subcommand)]
+    Baseline(eval::BaselineCommand),
 }
 
 /// Run a parsed command line.
@@ -54,5 +60,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Fit(args) => fit::run(&args),
         Command::Train(args) => gan::train(&args),
         Command::Generate(args) => gan::generate_maps(&args),
+        Command::Eval(args) => eval::run(&args),
+        Command::Baseline(cmd) => eval::baseline(cmd),
     }
 }

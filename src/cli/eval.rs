@@ -1,0 +1,379 @@
+//! `headcraft eval`: Table-1 metrics of methods' meshes against a reference set, and
+//! `headcraft baseline`: the template-only and PCA baselines.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use clap::{Args, Subcommand, ValueEnum};
+use hc_geom::io::write_atomic;
+use hc_geom::metrics::{MetricOptions, Normalization};
+use hc_optim::head::{ProceduralConfig, ProceduralModel};
+use ndarray::{ArrayD, IxDyn};
+use serde::Serialize;
+
+use super::Report;
+use crate::pipeline::baseline::{pca_maps, template_heads};
+use crate::pipeline::eval::{
+    EvalResult, MeshSet, evaluate_methods, load_mesh_folder, nearest_training_samples, pair_figure,
+    write_tables,
+};
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum NormalizationArg {
+    /// One similarity for all clouds: the reference set's unit sphere.
+    Reference,
+    /// Clouds as given, in the shared FLAME-metre frame.
+    Metres,
+    /// Each cloud in its own unit sphere (shape only).
+    PerCloud,
+}
+
+impl From<NormalizationArg> for Normalization {
+    fn from(n: NormalizationArg) -> Self {
+        match n {
+            NormalizationArg::Reference => Normalization::Reference,
+            NormalizationArg::Metres => Normalization::Metres,
+            NormalizationArg::PerCloud => Normalization::PerCloud,
+        }
+    }
+}
+
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    /// Reference meshes (held-out real scans): a folder of .obj/.ply, or an NPHM layout
+    /// (`<subject>/<expression>/<--layout-file>`).
+    #[arg(long)]
+    pub real: PathBuf,
+    /// A method's meshes as NAME=DIR (repeat: ours=DIR, pca=DIR, template=DIR).
+    #[arg(long = "method", value_name = "NAME=DIR", required = true)]
+    pub methods: Vec<String>,
+    /// Training meshes: draws each generated head of the first method beside its nearest
+    /// training sample (`nearest_training.png`, memorisation check).
+    #[arg(long)]
+    pub train: Option<PathBuf>,
+    /// Meshes per set (the first N by name); all by default.
+    #[arg(long)]
+    pub count: Option<usize>,
+    /// Output folder (must not exist or be empty).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Points sampled per mesh.
+    #[arg(long, default_value_t = 10_000)]
+    pub points: usize,
+    /// Seed of the surface sampling.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Frame the clouds are compared in.
+    #[arg(long, value_enum, default_value = "reference")]
+    pub normalization: NormalizationArg,
+    /// Voxels per side of the JSD occupancy grid (sparse).
+    #[arg(long, default_value_t = 512)]
+    pub jsd_resolution: u32,
+    /// The mesh file of each scan folder when a folder is an NPHM layout.
+    #[arg(long, default_value = "scan.ply")]
+    pub layout_file: String,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Serialize)]
+pub struct EvalSummary {
+    pub out: PathBuf,
+    #[serde(flatten)]
+    pub result: EvalResult,
+}
+
+impl Report for EvalSummary {
+    fn text(&self) -> String {
+        let mut s = format!(
+            "{} methods against {} reference meshes, written to {}",
+            self.result.rows.len(),
+            self.result.reference_count,
+            self.out.display()
+        );
+        for r in &self.result.rows {
+            let m = &r.metrics;
+            s += &format!(
+                "\n  {:<12} MMD {:.4e}  COV {:5.1} %  1-NNA {:5.1} %  JSD {:.4}",
+                r.method,
+                m.mmd,
+                100.0 * m.cov,
+                100.0 * m.nna,
+                m.jsd
+            );
+        }
+        s
+    }
+}
+
+fn parse_method(spec: &str) -> anyhow::Result<(String, PathBuf)> {
+    match spec.split_once('=') {
+        Some((name, dir)) if !name.is_empty() && !dir.is_empty() => {
+            if !name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+            {
+                bail!("--method {spec}: the name may hold letters, digits, '-' and '_' only");
+            }
+            Ok((name.to_string(), PathBuf::from(dir)))
+        }
+        _ => bail!("--method {spec}: expected NAME=DIR"),
+    }
+}
+
+/// The folder `out` must not exist or be empty; returns a hidden sibling staging folder.
+pub(crate) fn staging_for(out: &Path) -> anyhow::Result<PathBuf> {
+    if out.exists() {
+        let empty = std::fs::read_dir(out)
+            .with_context(|| format!("reading {}", out.display()))?
+            .next()
+            .is_none();
+        if !empty {
+            bail!("{} exists and is not empty", out.display());
+        }
+    }
+    let name = out
+        .file_name()
+        .with_context(|| format!("{} is not a folder path", out.display()))?;
+    let parent = match out.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    Ok(parent.join(format!(
+        ".{}.partial{}",
+        name.to_string_lossy(),
+        std::process::id()
+    )))
+}
+
+/// Run `write` into a staging folder, then rename it to `out`: a failure leaves nothing.
+pub(crate) fn staged<T>(
+    out: &Path,
+    write: impl FnOnce(&Path) -> anyhow::Result<T>,
+) -> anyhow::Result<T> {
+    let staging = staging_for(out)?;
+    let result = std::fs::create_dir_all(&staging)
+        .with_context(|| format!("creating {}", staging.display()))
+        .and_then(|_| write(&staging));
+    match result {
+        Ok(v) => {
+            if out.exists() {
+                std::fs::remove_dir(out)
+                    .with_context(|| format!("replacing the empty {}", out.display()))?;
+            }
+            std::fs::rename(&staging, out)
+                .with_context(|| format!("moving the results to {}", out.display()))?;
+            Ok(v)
+        }
+        Err(e) => {
+            let _ = std::fs::remove_dir_all(&staging);
+            Err(e)
+        }
+    }
+}
+
+pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
+    if args.count == Some(0) {
+        bail!("--count must be at least 1");
+    }
+    if args.points == 0 || args.points > 1_000_000 {
+        bail!("--points must be in 1..=1000000, got {}", args.points);
+    }
+    if !(1..=4096).contains(&args.jsd_resolution) {
+        bail!(
+            "--jsd-resolution must be in 1..=4096, got {}",
+            args.jsd_resolution
+        );
+    }
+    let specs = args
+        .methods
+        .iter()
+        .map(|s| parse_method(s))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    staging_for(&args.out)?;
+    let real = load_mesh_folder(&args.real, &args.layout_file)?.take(args.count, "--real")?;
+    let mut methods: Vec<(String, MeshSet)> = Vec::new();
+    for (name, dir) in specs {
+        let set = load_mesh_folder(&dir, &args.layout_file)?
+            .take(args.count, &format!("--method {name}"))?;
+        methods.push((name, set));
+    }
+    let train = match &args.train {
+        Some(dir) => Some(load_mesh_folder(dir, &args.layout_file)?),
+        None => None,
+    };
+    let options = MetricOptions {
+        points: args.points,
+        seed: args.seed,
+        normalization: args.normalization.into(),
+        jsd_resolution: args.jsd_resolution,
+    };
+    let pairs: Vec<(String, Vec<hc_geom::TriMesh>)> = methods
+        .iter()
+        .map(|(n, s)| (n.clone(), s.meshes.clone()))
+        .collect();
+    let result = evaluate_methods(&real.meshes, &pairs, options)?;
+    let summary = staged(&args.out, |dir| {
+        write_tables(dir, &result)?;
+        if let Some(train) = &train {
+            let (name, first) = &methods[0];
+            let shown = first.meshes.len().min(4);
+            let nearest =
+                nearest_training_samples(&first.meshes, &train.meshes, args.points, args.seed)?;
+            let figure_pairs: Vec<_> = (0..shown)
+                .map(|i| (&first.meshes[i], &train.meshes[nearest[i].0]))
+                .collect();
+            hc_geom::io::write_png(
+                dir.join("nearest_training.png"),
+                &pair_figure(&figure_pairs, 160)?,
+            )?;
+            let listing: Vec<_> = nearest
+                .iter()
+                .enumerate()
+                .map(|(i, (j, d))| {
+                    serde_json::json!({
+                        "generated": first.names[i],
+                        "nearest_training": train.names[*j],
+                        "chamfer_m2": d,
+                    })
+                })
+                .collect();
+            let json = serde_json::json!({ "method": name, "pairs": listing });
+            write_atomic(
+                dir.join("nearest_training.json"),
+                serde_json::to_string_pretty(&json)?.as_bytes(),
+            )?;
+        }
+        Ok(EvalSummary {
+            out: args.out.clone(),
+            result: result.clone(),
+        })
+    })?;
+    summary.print(args.json)
+}
+
+#[derive(Debug, Subcommand)]
+pub enum BaselineCommand {
+    /// Neutral template heads of random identities, subdivided, no displacement.
+    Template(TemplateArgs),
+    /// UV maps sampled from a PCA of a folder of training maps.
+    Pca(PcaArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct TemplateArgs {
+    /// Number of heads.
+    #[arg(long)]
+    pub count: usize,
+    /// Output folder (must not exist or be empty): `template_000.obj`, …
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Identity seed (identity i uses the seed `headcraft synth` gives subject i).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Butterfly levels (the detailed heads' density; `synth` defaults to 2).
+    #[arg(long, default_value_t = 2)]
+    pub dense_levels: u32,
+    /// Use the coarse procedural head.
+    #[arg(long)]
+    pub coarse: bool,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct PcaArgs {
+    /// Training maps (.npy / 16-bit .png, as `headcraft train --data` reads them).
+    #[arg(long)]
+    pub maps: PathBuf,
+    /// Number of maps.
+    #[arg(long)]
+    pub count: usize,
+    /// Output folder (must not exist or be empty): `pca_000.npy`, … (`[C, R, R]` f32).
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Principal components kept (at most the number of maps).
+    #[arg(long, default_value_t = 32)]
+    pub components: usize,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Serialize)]
+pub struct BaselineSummary {
+    pub out: PathBuf,
+    pub kind: &'static str,
+    pub files: Vec<String>,
+}
+
+impl Report for BaselineSummary {
+    fn text(&self) -> String {
+        format!(
+            "{} {} baseline samples written to {}",
+            self.files.len(),
+            self.kind,
+            self.out.display()
+        )
+    }
+}
+
+pub fn baseline(cmd: BaselineCommand) -> anyhow::Result<()> {
+    match cmd {
+        BaselineCommand::Template(args) => {
+            if args.count == 0 || args.dense_levels > 3 {
+                bail!("--count must be at least 1 and --dense-levels 0..=3");
+            }
+            staging_for(&args.out)?;
+            let device = hc_geom::backend::device(hc_geom::backend::BackendKind::Cpu)?;
+            let config = if args.coarse {
+                ProceduralConfig::coarse()
+            } else {
+                ProceduralConfig::default()
+            };
+            let model = ProceduralModel::new(config, &device)?;
+            let heads = template_heads(&model, args.count, args.seed, args.dense_levels, &device)?;
+            let summary = staged(&args.out, |dir| {
+                let mut files = Vec::new();
+                for (i, h) in heads.iter().enumerate() {
+                    let name = format!("template_{i:03}.obj");
+                    hc_geom::io::write_obj(dir.join(&name), h)?;
+                    files.push(name);
+                }
+                Ok(BaselineSummary {
+                    out: args.out.clone(),
+                    kind: "template",
+                    files,
+                })
+            })?;
+            summary.print(args.json)
+        }
+        BaselineCommand::Pca(args) => {
+            if args.count == 0 || args.components == 0 {
+                bail!("--count and --components must be at least 1");
+            }
+            staging_for(&args.out)?;
+            let dataset = hc_gan::dataset::MapDataset::load(&args.maps)?;
+            let maps = pca_maps(&dataset, args.components, args.count, args.seed)?;
+            let (c, r) = (dataset.channels, dataset.resolution);
+            let summary = staged(&args.out, |dir| {
+                let mut files = Vec::new();
+                for (i, m) in maps.iter().enumerate() {
+                    let name = format!("pca_{i:03}.npy");
+                    let values: Vec<f32> = m.iter().map(|v| *v as f32).collect();
+                    let array = ArrayD::from_shape_vec(IxDyn(&[c, r, r]), values)?;
+                    hc_geom::io::write_npy(dir.join(&name), &array)?;
+                    files.push(name);
+                }
+                Ok(BaselineSummary {
+                    out: args.out.clone(),
+                    kind: "pca",
+                    files,
+                })
+            })?;
+            summary.print(args.json)
+        }
+    }
+}

@@ -1,0 +1,85 @@
+//! The two baselines of HeadCraft's Table 1, sampled on the same random identities as the
+//! method ("ours"):
+//!
+//! * **template only**: the parametric head of identity `i`, neutral, Butterfly-subdivided
+//!   to the detailed heads' density, with no displacement ([`template_heads`]);
+//! * **PCA over UV maps**: maps drawn from a Gaussian in the span of the training maps'
+//!   principal components (hc-gan's [`Pca`]), in raw displacement units
+//!   ([`pca_maps`]). They become meshes the way GAN maps do, through the sampling pipeline
+//!   (`headcraft sample`: the map read at the template's UVs and applied to template `i`).
+//!
+//! Identity `i` of seed `s` is [`random_identity`] with [`identity_seed`]`(s, i)`, the
+//! formula `headcraft synth` uses per subject, so every method that follows it samples the
+//! same identities.
+
+use burn::tensor::Device;
+use glam::Vec3;
+use hc_gan::dataset::MapDataset;
+use hc_gan::pca::Pca;
+use hc_geom::TriMesh;
+use hc_geom::subdiv::butterfly_uniform;
+use hc_geom::tensor::tensor_to_f64;
+use hc_optim::head::HeadModel;
+use hc_optim::synth::{ParamValues, random_identity};
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+
+/// Seed of identity `i` of a run seeded `seed` (as `headcraft synth` seeds subject `i`).
+pub fn identity_seed(seed: u64, i: usize) -> u64 {
+    seed.wrapping_mul(1_000_003).wrapping_add(i as u64)
+}
+
+/// `count` neutral heads of `model` with identities `random_identity(dims,
+/// identity_seed(seed, i))`, zero expression, pose and translation, subdivided `levels`
+/// times (Butterfly; 0 keeps the model's mesh), `[count]` meshes of the (dense) template's
+/// topology. FLAME metres.
+pub fn template_heads<M: HeadModel>(
+    model: &M,
+    count: usize,
+    seed: u64,
+    levels: u32,
+    device: &Device,
+) -> anyhow::Result<Vec<TriMesh>> {
+    let template = &model.template().mesh;
+    let subdivision = match levels {
+        0 => None,
+        l => Some(butterfly_uniform(template, l)?),
+    };
+    let dims = model.dims();
+    (0..count)
+        .map(|i| {
+            let mut values = ParamValues::zeros(dims);
+            values.shape = random_identity(dims, identity_seed(seed, i));
+            let v = tensor_to_f64(model.vertices(&values.to_params(device))?)?;
+            let coarse: Vec<Vec3> = v
+                .chunks_exact(3)
+                .map(|c| Vec3::new(c[0] as f32, c[1] as f32, c[2] as f32))
+                .collect();
+            Ok(match &subdivision {
+                Some(sub) => sub.mesh.with_positions(sub.operator.apply(&coarse)?)?,
+                None => template.with_positions(coarse)?,
+            })
+        })
+        .collect()
+}
+
+/// `count` maps from the PCA baseline of `dataset` (at most `components` principal
+/// directions), seeded, each `[C·R·R]` in the dataset's raw units (denormalised).
+pub fn pca_maps(
+    dataset: &MapDataset,
+    components: usize,
+    count: usize,
+    seed: u64,
+) -> anyhow::Result<Vec<Vec<f64>>> {
+    let pca = Pca::fit(&dataset.maps, components)?;
+    let mut rng = StdRng::seed_from_u64(seed);
+    let hw = dataset.resolution * dataset.resolution;
+    Ok(pca
+        .sample(&mut rng, count)
+        .into_iter()
+        .map(|mut m| {
+            dataset.normalization.denormalize(&mut m, hw);
+            m
+        })
+        .collect())
+}
