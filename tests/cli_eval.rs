@@ -72,6 +72,8 @@ fn eval_writes_the_table_json_and_figures_and_ranks_a_close_method_first() {
             .unwrap();
         write_ply(f.join("scan.ply"), &m, PlyEncoding::BinaryLittleEndian).unwrap();
     }
+    // A dataset root also holds loose meshes (synth's template.obj): the layout wins.
+    write_obj(d.join("real/template.obj"), &sphere).unwrap();
     write_ellipsoids(&d.join("ours"), 8, 0.8, 1.2, 2);
     write_ellipsoids(&d.join("template"), 8, 1.6, 1.8, 3);
     write_ellipsoids(&d.join("train"), 5, 0.8, 1.2, 4);
@@ -258,6 +260,67 @@ fn baselines_write_template_heads_and_pca_maps() {
     assert_eq!(a.faces(), b.faces());
     assert_ne!(a.positions(), b.positions(), "identities must differ");
     assert!(out.join("template_002.obj").is_file());
+
+    // PCA over per-vertex offsets of a layout dataset, applied to the same identities.
+    let nv = a.num_vertices();
+    let data = d.join("data");
+    let mut rng = StdRng::seed_from_u64(8);
+    for i in 0..4 {
+        let f = data.join(format!("subject_{i:03}/neutral"));
+        std::fs::create_dir_all(&f).unwrap();
+        let amp: f32 = rng.random_range(0.001..0.01);
+        let v: Vec<f32> = (0..nv * 3).map(|k| amp * ((k % 7) as f32 - 3.0)).collect();
+        let arr = ndarray::ArrayD::from_shape_vec(ndarray::IxDyn(&[nv, 3]), v).unwrap();
+        hc_geom::io::write_npy(f.join("gt_displacement.npy"), &arr).unwrap();
+        std::fs::write(f.join("scan.ply"), "").unwrap();
+    }
+    let heads = d.join("pca_heads");
+    let run = headcraft(&[
+        "baseline",
+        "pca-heads",
+        "--data",
+        s(&data),
+        "--count",
+        "3",
+        "--coarse",
+        "--dense-levels",
+        "0",
+        "--seed",
+        "2",
+        "--components",
+        "2",
+        "--out",
+        s(&heads),
+    ]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let p = hc_geom::io::read_mesh(heads.join("pca_000.obj")).unwrap();
+    assert_eq!(p.faces(), a.faces());
+    let moved = p
+        .positions()
+        .iter()
+        .zip(a.positions())
+        .map(|(x, y)| (*x - *y).length())
+        .fold(0.0f32, f32::max);
+    assert!(moved > 1e-4 && moved < 0.1, "{moved}");
+    let bad = headcraft(&[
+        "baseline",
+        "pca-heads",
+        "--data",
+        s(&data),
+        "--count",
+        "2",
+        "--coarse",
+        "--dense-levels",
+        "1",
+        "--out",
+        s(&d.join("pca_bad")),
+    ]);
+    assert_clean_failure(&bad, "gt_displacement.npy");
+    assert!(!d.join("pca_bad").exists());
 
     // Six 2×8×8 maps: a rank-2 family plus a constant.
     let maps = d.join("maps");

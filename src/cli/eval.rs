@@ -12,7 +12,7 @@ use ndarray::{ArrayD, IxDyn};
 use serde::Serialize;
 
 use super::Report;
-use crate::pipeline::baseline::{pca_maps, template_heads};
+use crate::pipeline::baseline::{displace_heads, pca_maps, pca_vertex_offsets, template_heads};
 use crate::pipeline::eval::{
     EvalResult, MeshSet, evaluate_methods, load_mesh_folder, nearest_training_samples, pair_figure,
     write_tables,
@@ -259,6 +259,39 @@ pub enum BaselineCommand {
     Template(TemplateArgs),
     /// UV maps sampled from a PCA of a folder of training maps.
     Pca(PcaArgs),
+    /// Template heads displaced by offsets sampled from a PCA of a dataset's per-vertex
+    /// offsets (e.g. synth's gt_displacement.npy): PCA baseline meshes without UV sampling.
+    PcaHeads(PcaHeadsArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct PcaHeadsArgs {
+    /// Training dataset in the NPHM layout, one `--offsets-file` `[V, 3]` per scan folder.
+    #[arg(long)]
+    pub data: PathBuf,
+    /// The per-vertex offsets file of each scan folder (dense template topology).
+    #[arg(long, default_value = "gt_displacement.npy")]
+    pub offsets_file: String,
+    /// Number of heads.
+    #[arg(long)]
+    pub count: usize,
+    /// Output folder (must not exist or be empty): `pca_000.obj`, …
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Identity and sampling seed (identities as `baseline template --seed`).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Principal components kept.
+    #[arg(long, default_value_t = 32)]
+    pub components: usize,
+    /// Butterfly levels of the dense template the offsets live on.
+    #[arg(long, default_value_t = 2)]
+    pub dense_levels: u32,
+    /// Use the coarse procedural head.
+    #[arg(long)]
+    pub coarse: bool,
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]
@@ -322,6 +355,7 @@ impl Report for BaselineSummary {
 
 pub fn baseline(cmd: BaselineCommand) -> anyhow::Result<()> {
     match cmd {
+        BaselineCommand::PcaHeads(args) => pca_heads(&args),
         BaselineCommand::Template(args) => {
             if args.count == 0 || args.dense_levels > 3 {
                 bail!("--count must be at least 1 and --dense-levels 0..=3");
@@ -335,19 +369,7 @@ pub fn baseline(cmd: BaselineCommand) -> anyhow::Result<()> {
             };
             let model = ProceduralModel::new(config, &device)?;
             let heads = template_heads(&model, args.count, args.seed, args.dense_levels, &device)?;
-            let summary = staged(&args.out, |dir| {
-                let mut files = Vec::new();
-                for (i, h) in heads.iter().enumerate() {
-                    let name = format!("template_{i:03}.obj");
-                    hc_geom::io::write_obj(dir.join(&name), h)?;
-                    files.push(name);
-                }
-                Ok(BaselineSummary {
-                    out: args.out.clone(),
-                    kind: "template",
-                    files,
-                })
-            })?;
+            let summary = write_heads(&args.out, "template", "template", &heads)?;
             summary.print(args.json)
         }
         BaselineCommand::Pca(args) => {
@@ -376,4 +398,78 @@ pub fn baseline(cmd: BaselineCommand) -> anyhow::Result<()> {
             summary.print(args.json)
         }
     }
+}
+
+fn write_heads(
+    out: &Path,
+    prefix: &str,
+    kind: &'static str,
+    heads: &[hc_geom::TriMesh],
+) -> anyhow::Result<BaselineSummary> {
+    staged(out, |dir| {
+        let mut files = Vec::new();
+        for (i, h) in heads.iter().enumerate() {
+            let name = format!("{prefix}_{i:03}.obj");
+            hc_geom::io::write_obj(dir.join(&name), h)?;
+            files.push(name);
+        }
+        Ok(BaselineSummary {
+            out: out.to_path_buf(),
+            kind,
+            files,
+        })
+    })
+}
+
+fn pca_heads(args: &PcaHeadsArgs) -> anyhow::Result<()> {
+    if args.count == 0 || args.components == 0 || args.dense_levels > 3 {
+        bail!("--count and --components must be at least 1 and --dense-levels 0..=3");
+    }
+    staging_for(&args.out)?;
+    let scans = crate::pipeline::dataset::discover_scans(&args.data)?;
+    let mut training = Vec::new();
+    for scan in &scans {
+        let path = scan.dir.join(&args.offsets_file);
+        if !path.is_file() {
+            continue;
+        }
+        let a = hc_geom::io::read_npy_f32(&path)?;
+        if a.ndim() != 2 || a.shape()[1] != 3 {
+            bail!(
+                "{}: expected [V, 3] offsets, got {:?}",
+                path.display(),
+                a.shape()
+            );
+        }
+        let v: Vec<f32> = a.iter().copied().collect();
+        training.push(
+            v.chunks_exact(3)
+                .map(|c| glam::Vec3::new(c[0], c[1], c[2]))
+                .collect::<Vec<_>>(),
+        );
+    }
+    if training.len() < 2 {
+        bail!(
+            "{}: {} scan folders hold {}; the PCA needs at least 2",
+            args.data.display(),
+            training.len(),
+            args.offsets_file
+        );
+    }
+    let device = hc_geom::backend::device(hc_geom::backend::BackendKind::Cpu)?;
+    let config = if args.coarse {
+        ProceduralConfig::coarse()
+    } else {
+        ProceduralConfig::default()
+    };
+    let model = ProceduralModel::new(config, &device)?;
+    let heads = template_heads(&model, args.count, args.seed, args.dense_levels, &device)?;
+    let offsets = pca_vertex_offsets(&training, args.components, args.count, args.seed)?;
+    let heads = displace_heads(&heads, &offsets).with_context(|| {
+        format!(
+            "{} against --dense-levels {}",
+            args.offsets_file, args.dense_levels
+        )
+    })?;
+    write_heads(&args.out, "pca", "pca-heads", &heads)?.print(args.json)
 }

@@ -83,3 +83,58 @@ pub fn pca_maps(
         })
         .collect())
 }
+
+/// `count` offset fields `[V]` sampled from the PCA of `training` per-vertex offsets
+/// (`[N][V]`, one topology; at most `components` directions), seeded.
+///
+/// The same Gaussian model as [`pca_maps`], on the dense template's vertices instead of
+/// UV texels: a UV map is a linear resampling of the per-vertex field (bake, then sample at
+/// the UVs), so both baselines span the same shapes up to that resampling. It gives
+/// baseline meshes on data whose offsets are known per vertex (a synthetic dataset's
+/// `gt_displacement.npy`, a registration's offsets) without the UV sampling pipeline.
+///
+/// Errors: fewer than 2 fields, fields of different lengths.
+pub fn pca_vertex_offsets(
+    training: &[Vec<Vec3>],
+    components: usize,
+    count: usize,
+    seed: u64,
+) -> anyhow::Result<Vec<Vec<Vec3>>> {
+    let flat: Vec<Vec<f64>> = training
+        .iter()
+        .map(|f| f.iter().flat_map(|v| v.to_array().map(f64::from)).collect())
+        .collect();
+    let pca = Pca::fit(&flat, components)?;
+    let mut rng = StdRng::seed_from_u64(seed);
+    Ok(pca
+        .sample(&mut rng, count)
+        .into_iter()
+        .map(|x| {
+            x.chunks_exact(3)
+                .map(|c| Vec3::new(c[0] as f32, c[1] as f32, c[2] as f32))
+                .collect()
+        })
+        .collect())
+}
+
+/// `heads[i]` moved by `offsets[i]` (per vertex). Errors: counts or vertex counts differ.
+pub fn displace_heads(heads: &[TriMesh], offsets: &[Vec<Vec3>]) -> anyhow::Result<Vec<TriMesh>> {
+    if heads.len() != offsets.len() {
+        anyhow::bail!("{} heads but {} offset fields", heads.len(), offsets.len());
+    }
+    heads
+        .iter()
+        .zip(offsets)
+        .map(|(h, d)| {
+            if d.len() != h.num_vertices() {
+                anyhow::bail!(
+                    "an offset field has {} vertices, the head {}",
+                    d.len(),
+                    h.num_vertices()
+                );
+            }
+            let moved = h.positions().iter().zip(d).map(|(p, o)| *p + *o).collect();
+            Ok(h.with_positions(moved)?)
+        })
+        .collect()
+}

@@ -69,10 +69,10 @@ fn sorted_entries(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
     Ok(out)
 }
 
-/// The meshes of `dir`, sorted by name: its `.obj`/`.ply` files when it holds any;
-/// otherwise an NPHM-layout dataset, one `<subject>/<expression>/<layout_file>` per scan
-/// folder (e.g. `scan.ply`, or a synthetic dataset's hole-free `gt_dense.ply`). Hidden
-/// entries (staging folders) are skipped.
+/// The meshes of `dir`, sorted by name: an NPHM-layout dataset's
+/// `<subject>/<expression>/<layout_file>`, one per scan folder (e.g. `scan.ply`, or a
+/// synthetic dataset's hole-free `gt_dense.ply`), when it has any; otherwise the folder's
+/// own `.obj`/`.ply` files. Hidden entries (staging folders) are skipped.
 ///
 /// Errors: a missing folder, no meshes, a mesh that does not parse (naming the file).
 pub fn load_mesh_folder(dir: &Path, layout_file: &str) -> anyhow::Result<MeshSet> {
@@ -80,33 +80,35 @@ pub fn load_mesh_folder(dir: &Path, layout_file: &str) -> anyhow::Result<MeshSet
         bail!("{}: the mesh folder does not exist", dir.display());
     }
     let entries = sorted_entries(dir)?;
-    let mut files: Vec<(String, PathBuf)> = entries
-        .iter()
-        .filter(|p| is_mesh_file(p))
-        .map(|p| {
-            let stem = p
-                .file_stem()
-                .unwrap_or_default()
-                .to_string_lossy()
-                .into_owned();
-            (stem, p.clone())
-        })
-        .collect();
-    if files.is_empty() {
-        for subject in entries.iter().filter(|p| p.is_dir()) {
-            for expression in sorted_entries(subject)?.iter().filter(|p| p.is_dir()) {
-                let f = expression.join(layout_file);
-                if f.is_file() {
-                    let name = |p: &Path| {
-                        p.file_name()
-                            .unwrap_or_default()
-                            .to_string_lossy()
-                            .into_owned()
-                    };
-                    files.push((format!("{}/{}", name(subject), name(expression)), f));
-                }
+    // A layout first: a dataset root also holds loose meshes (`synth` writes template.obj).
+    let mut files: Vec<(String, PathBuf)> = Vec::new();
+    for subject in entries.iter().filter(|p| p.is_dir()) {
+        for expression in sorted_entries(subject)?.iter().filter(|p| p.is_dir()) {
+            let f = expression.join(layout_file);
+            if f.is_file() {
+                let name = |p: &Path| {
+                    p.file_name()
+                        .unwrap_or_default()
+                        .to_string_lossy()
+                        .into_owned()
+                };
+                files.push((format!("{}/{}", name(subject), name(expression)), f));
             }
         }
+    }
+    if files.is_empty() {
+        files = entries
+            .iter()
+            .filter(|p| is_mesh_file(p))
+            .map(|p| {
+                let stem = p
+                    .file_stem()
+                    .unwrap_or_default()
+                    .to_string_lossy()
+                    .into_owned();
+                (stem, p.clone())
+            })
+            .collect();
     }
     if files.is_empty() {
         bail!(
@@ -158,6 +160,12 @@ pub fn evaluate_methods(
         if meshes.is_empty() {
             bail!("method {name} has no meshes");
         }
+    }
+    if reference.len() < 2 {
+        bail!(
+            "the reference set has {} mesh(es); 1-NNA needs at least 2",
+            reference.len()
+        );
     }
     let reference_set =
         ReferenceSet::from_meshes(reference, options).context("the reference set")?;
