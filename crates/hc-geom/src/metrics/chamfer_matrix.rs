@@ -9,8 +9,8 @@ use crate::spatial::PointIndex;
 /// A cloud with its nearest-neighbour index, built once and queried by every pair.
 ///
 /// The points are stored in Morton (Z-order) order: Chamfer sums do not depend on the
-/// order, and spatially coherent queries walk the same tree nodes one after the other
-/// (fewer cache misses).
+/// order, and consecutive queries from such a cloud land in nearby tree nodes (memory
+/// locality; not separately benchmarked).
 #[derive(Debug)]
 pub struct IndexedCloud {
     index: PointIndex,
