@@ -6,6 +6,7 @@ mod gan;
 mod mesh;
 mod output;
 mod register;
+mod sample;
 mod synth;
 mod uv;
 
@@ -41,6 +42,10 @@ pub enum Command {
     Train(gan::TrainArgs),
     /// Sample maps from a trained run (`.npy` maps and PNG previews).
     Generate(gan::GenerateArgs),
+    /// Detailed heads from a run's maps (or map files): meshes, maps, metallic previews.
+    Sample(sample::SampleArgs),
+    /// Animate a detailed head through an expression sequence (numbered meshes, strip, GIF).
+    Animate(sample::AnimateArgs),
 }
 
 /// Run a parsed command line.
@@ -54,5 +59,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Fit(args) => fit::run(&args),
         Command::Train(args) => gan::train(&args),
         Command::Generate(args) => gan::generate_maps(&args),
+        Command::Sample(args) => sample::sample(&args),
+        Command::Animate(args) => sample::animate(&args),
     }
 }

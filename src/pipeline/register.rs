@@ -308,7 +308,7 @@ fn read_scan(path: &Path, to_metres: f32) -> anyhow::Result<Scan> {
 }
 
 /// A layout of the coarse head from `.obj` `vt` (faces must match) or `.npy` corner UVs.
-fn read_coarse_layout(path: &Path, coarse: &TriMesh) -> anyhow::Result<UvLayout> {
+pub fn read_coarse_layout(path: &Path, coarse: &TriMesh) -> anyhow::Result<UvLayout> {
     let is_obj = path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("obj"));

@@ -25,6 +25,7 @@ pub mod dataset;
 pub mod discriminator;
 pub mod error;
 pub mod generator;
+pub mod latent;
 pub mod layers;
 pub mod loss;
 pub mod mapping;

@@ -11,6 +11,7 @@
 //! point-to-surface term).
 
 pub mod align;
+pub mod detail;
 pub mod error;
 pub mod fit;
 pub mod head;
