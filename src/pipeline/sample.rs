@@ -177,6 +177,7 @@ pub struct HeadReport {
     pub seam_jump_before_mm: f32,
     pub seam_jump_after_mm: f32,
     pub seam_band_vertices: usize,
+    pub seam_template_moved_mm: f32,
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub missing_regions: Vec<String>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -249,6 +250,7 @@ pub fn write_sample(
         seam_jump_before_mm: 1e3 * head.seam.jump_before,
         seam_jump_after_mm: 1e3 * head.seam.jump_after,
         seam_band_vertices: head.seam.band_vertices,
+        seam_template_moved_mm: 1e3 * head.seam.template_moved,
         missing_regions: head.missing_regions.clone(),
         nearest: None,
         files,

@@ -145,7 +145,21 @@ fn seam_smoothing_removes_the_seam_jump() {
         seam_smooth_offsets: true,
         ..DetailConfig::default()
     };
-    let d = DetailedHead::new(dense, &coarse, &map, 1.0, &config).unwrap();
+    let d = DetailedHead::new(dense.clone(), &coarse, &map, 1.0, &config).unwrap();
+    // The official mode smooths positions: the map's part of it is the same smoothing of
+    // the offsets (linear), and the template itself moves on the band.
+    let official = DetailConfig {
+        seam_smooth_offsets: false,
+        ..config.clone()
+    };
+    let p = DetailedHead::new(dense, &coarse, &map, 1.0, &official).unwrap();
+    assert!(
+        (p.seam.jump_after - d.seam.jump_after).abs() < 1e-6,
+        "{:?} {:?}",
+        p.seam,
+        d.seam
+    );
+    assert!(p.seam.template_moved > 0.0 && d.seam.template_moved == 0.0);
     println!(
         "seam jump: before {:.3} mm, after {:.3} mm ({} band vertices)",
         1e3 * d.seam.jump_before,

@@ -166,6 +166,9 @@ pub struct SeamStats {
     /// Largest offset difference across an edge at a seam vertex, before and after.
     pub jump_before: f32,
     pub jump_after: f32,
+    /// Largest move of the template itself on the band (positions smoothed, as the
+    /// official code does; 0 when only offsets are smoothed).
+    pub template_moved: f32,
 }
 
 /// A detailed head: a pre-smoothed dense template, the map's offsets on it (post-processed)
@@ -223,21 +226,32 @@ impl DetailedHead {
             &rings,
             config.seam_rings,
         );
-        let detailed = if config.seam_iterations == 0 {
-            applied
+        // The seam jump after smoothing is measured on the map's part alone: against the
+        // template smoothed the same way when the positions are smoothed (the smoothing is
+        // linear, so that difference is the smoothed offsets).
+        let it = config.seam_iterations;
+        let (detailed, jump_after, template_moved) = if it == 0 {
+            let j = seam_jump(&offsets(&applied), &rings, &seam);
+            (applied, j, 0.0)
         } else if config.seam_smooth_offsets {
-            let d = smooth_subset(
-                &offsets(&applied),
-                &rings,
-                &band,
-                1.0,
-                config.seam_iterations,
-            )?;
-            neutral.iter().zip(&d).map(|(p, d)| *p + *d).collect()
+            let d = smooth_subset(&offsets(&applied), &rings, &band, 1.0, it)?;
+            let j = seam_jump(&d, &rings, &seam);
+            (
+                neutral.iter().zip(&d).map(|(p, d)| *p + *d).collect(),
+                j,
+                0.0,
+            )
         } else {
-            smooth_subset(&applied, &rings, &band, 1.0, config.seam_iterations)?
+            let smoothed = smooth_subset(&applied, &rings, &band, 1.0, it)?;
+            let base = smooth_subset(&neutral, &rings, &band, 1.0, it)?;
+            let d: Vec<Vec3> = smoothed.iter().zip(&base).map(|(a, b)| *a - *b).collect();
+            let moved = base
+                .iter()
+                .zip(&neutral)
+                .map(|(a, b)| (*a - *b).length())
+                .fold(0.0, f32::max);
+            (smoothed, seam_jump(&d, &rings, &seam), moved)
         };
-        let jump_after = seam_jump(&offsets(&detailed), &rings, &seam);
         let frames = tangent_frames(&neutral, &faces, &rings)?;
         let local = to_local(&frames, &offsets(&detailed));
         Ok(DetailedHead {
@@ -251,6 +265,7 @@ impl DetailedHead {
                 band_vertices: band.iter().filter(|b| **b).count(),
                 jump_before,
                 jump_after,
+                template_moved,
             },
             missing_regions,
         })
