@@ -262,8 +262,65 @@ fn a_tiny_run_samples_interpolates_and_finds_nearest_maps() {
         .fold(0.0f32, f32::max);
     assert!(d < 1e-6, "{d}");
 
-    // Same generator through animate.
+    // A run that records its template: sample uses it (and its regions.json beside it).
+    let head = ProceduralHead::build(ProceduralConfig::coarse()).unwrap();
+    hc_geom::io::write_obj(run.join("head.obj"), &head.template.mesh).unwrap();
+    head.template
+        .regions
+        .save_json(run.join("regions.json"))
+        .unwrap();
+    std::fs::write(run.join("template.json"), r#"{"template": "head.obj"}"#).unwrap();
+    let rec = tmp.path().join("recorded");
+    let v = ok(&headcraft(&[
+        "sample",
+        "--run",
+        s(&run),
+        "--count",
+        "1",
+        "--truncation",
+        "0.7",
+        "--out",
+        s(&rec),
+        "--levels",
+        "1",
+        "--views",
+        "1",
+        "--size",
+        "32",
+        "--json",
+    ]));
+    assert!(v["template"].as_str().unwrap().ends_with("head.obj"), "{v}");
+    assert!(v["heads"][0].get("missing_regions").is_none(), "{v}");
+    let a = hc_geom::io::read_mesh(rec.join("sample-00000/head.ply")).unwrap();
+    let b = hc_geom::io::read_mesh(dir.join("sample-00000/head.ply")).unwrap();
+    let d = a
+        .positions()
+        .iter()
+        .zip(b.positions())
+        .map(|(a, b)| (*a - *b).length())
+        .fold(0.0f32, f32::max);
+    assert!(
+        d < 1e-5,
+        "the recorded template is the coarse procedural head: {d}"
+    );
+
+    // A template file has no parametric model to animate.
     let anim = tmp.path().join("anim");
+    assert_clean_failure(
+        &headcraft(&[
+            "animate",
+            "--run",
+            s(&run),
+            "--out",
+            s(&anim),
+            "--levels",
+            "1",
+        ]),
+        "head.obj",
+    );
+    std::fs::remove_file(run.join("template.json")).unwrap();
+
+    // Same generator through animate, on the procedural head.
     let mut args = vec![
         "animate",
         "--run",
