@@ -97,6 +97,50 @@ fn a_hair_map_samples_and_animates_on_the_procedural_head() {
     args.extend(SMALL);
     let v = ok(&headcraft(&args));
     let h = &v["heads"][0];
+    // Zero statistics: the random head is the template's.
+    let stats = tmp.path().join("stats.json");
+    std::fs::write(
+        &stats,
+        r#"{"shape_std": 0, "expression_std": 0, "expression_factor": 3, "jaw_mean": 0, "jaw_std": 0}"#,
+    )
+    .unwrap();
+    let flat = tmp.path().join("flat");
+    let mut a2 = vec![
+        "sample",
+        "--map",
+        s(&map),
+        "--out",
+        s(&flat),
+        "--random-identity",
+        "--statistics",
+        s(&stats),
+    ];
+    a2.extend(SMALL);
+    assert!(headcraft(&a2).status.success());
+    let p: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(flat.join("sample-00000/params.json")).unwrap(),
+    )
+    .unwrap();
+    assert!(
+        p["shape"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|x| x.as_f64() == Some(0.0)),
+        "{p}"
+    );
+    let p: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("sample-00000/params.json")).unwrap(),
+    )
+    .unwrap();
+    assert!(
+        p["shape"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|x| x.as_f64() != Some(0.0)),
+        "{p}"
+    );
     let (before, after) = (
         h["seam_jump_before_mm"].as_f64().unwrap(),
         h["seam_jump_after_mm"].as_f64().unwrap(),

@@ -38,6 +38,10 @@ pub struct DetailArgs {
     /// The coarse procedural head (1,094 vertices) instead of the default (5,126).
     #[arg(long)]
     pub coarse: bool,
+    /// Statistics random heads are drawn from (JSON: shape_std, expression_std,
+    /// expression_factor, jaw_mean, jaw_std); default: the procedural head's.
+    #[arg(long)]
+    pub statistics: Option<PathBuf>,
     /// Uniform Butterfly levels instead of HeadCraft's adaptive subdivision.
     #[arg(long)]
     pub levels: Option<u32>,
@@ -107,6 +111,7 @@ impl DetailArgs {
             layout: self.layout.clone(),
             regions: self.regions.clone(),
             coarse: self.coarse,
+            statistics: self.statistics.clone(),
         }
     }
 

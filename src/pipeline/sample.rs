@@ -34,6 +34,10 @@ pub struct TemplateSpec {
     /// The coarse procedural head (1,094 vertices) instead of the default (5,126).
     #[serde(default)]
     pub coarse: bool,
+    /// Parameter statistics random heads are drawn from (`HeadStatistics` JSON);
+    /// default: the procedural head's.
+    #[serde(default)]
+    pub statistics: Option<PathBuf>,
 }
 
 impl TemplateSpec {
@@ -58,6 +62,7 @@ impl TemplateSpec {
         spec.template = abs(spec.template);
         spec.layout = abs(spec.layout);
         spec.regions = abs(spec.regions);
+        spec.statistics = flags.statistics.clone().or(abs(spec.statistics));
         spec.coarse |= flags.coarse;
         Ok(spec)
     }
@@ -70,11 +75,22 @@ pub struct LoadedHead {
     pub regions: VertexRegions,
     /// The parametric model (procedural head only).
     pub model: Option<ProceduralModel>,
+    /// What random heads are drawn from.
+    pub statistics: HeadStatistics,
     pub description: String,
 }
 
 /// Load the template `spec` names.
 pub fn load_head(spec: &TemplateSpec, device: &Device) -> anyhow::Result<LoadedHead> {
+    let statistics = match &spec.statistics {
+        Some(p) => {
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            serde_json::from_str(&text)
+                .with_context(|| format!("{}: not a statistics file", p.display()))?
+        }
+        None => HeadStatistics::procedural(),
+    };
     match &spec.template {
         None => {
             let config = if spec.coarse {
@@ -89,6 +105,7 @@ pub fn load_head(spec: &TemplateSpec, device: &Device) -> anyhow::Result<LoadedH
                 mesh: t.mesh,
                 regions: t.regions,
                 model: Some(model),
+                statistics,
                 description: format!(
                     "procedural head ({})",
                     if spec.coarse { "coarse" } else { "default" }
@@ -116,6 +133,7 @@ pub fn load_head(spec: &TemplateSpec, device: &Device) -> anyhow::Result<LoadedH
                 layout,
                 regions,
                 model: None,
+                statistics,
                 description: path.display().to_string(),
             })
         }
@@ -345,12 +363,7 @@ pub fn sample_params(
         return Ok(p);
     }
     if (random || random_identity) && head.model.is_some() {
-        return Ok(random_params(
-            dims,
-            &HeadStatistics::procedural(),
-            random_identity,
-            seed,
-        ));
+        return Ok(random_params(dims, &head.statistics, random_identity, seed));
     }
     Ok(ParamValues::zeros(dims))
 }
