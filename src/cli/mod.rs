@@ -7,6 +7,7 @@ mod gan;
 mod mesh;
 mod output;
 mod register;
+mod sample;
 pub(crate) mod synth;
 mod uv;
 
@@ -47,6 +48,10 @@ pub enum Command {
     /// Baselines for `eval`: template-only heads, PCA-sampled UV maps.
     #[command(subcommand)]
     Baseline(eval::BaselineCommand),
+    /// Detailed heads from a run's maps (or map files): meshes, maps, metallic previews.
+    Sample(sample::SampleArgs),
+    /// Animate a detailed head through an expression sequence (numbered meshes, strip, GIF).
+    Animate(sample::AnimateArgs),
 }
 
 /// Run a parsed command line.
@@ -62,5 +67,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Generate(args) => gan::generate_maps(&args),
         Command::Eval(args) => eval::run(&args),
         Command::Baseline(cmd) => eval::baseline(cmd),
+        Command::Sample(args) => sample::sample(&args),
+        Command::Animate(args) => sample::animate(&args),
     }
 }

@@ -4,3 +4,4 @@ pub mod baseline;
 pub mod dataset;
 pub mod eval;
 pub mod register;
+pub mod sample;
