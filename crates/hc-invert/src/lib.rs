@@ -1,1 +1,33 @@
-//! Latent inversion.
+//! # hc-invert
+//!
+//! Latent inversion of the HeadCraft StyleGAN2 generator ([`hc_gan`]):
+//!
+//! - [`project`]: the stylegan2-ada projector in UV space — W or W+ from `w_avg`, optional
+//!   noise optimisation with its regulariser ([`noise`]), Adam with the learning-rate ramp
+//!   and latent-noise annealing ([`schedule`]), masked L1/L2 on observed texels; completes
+//!   partial maps;
+//! - [`points`]: inversion straight against a partial 3D point cloud through one graph
+//!   (generator → de-normalisation → training layout → UV sampler at a dense template
+//!   ([`template`]) → one-directional Chamfer or point-to-surface), with a W prior;
+//! - [`region`]: region transfer between two fitted heads.
+//!
+//! [`synthesis`] evaluates the generator with explicit noise maps; [`layout`] holds the graph
+//! versions of the map-format conversions. Library code takes a `&Device` (autodiff).
+
+pub mod error;
+pub mod layout;
+pub mod noise;
+pub mod points;
+pub mod project;
+pub mod region;
+pub mod schedule;
+pub mod synthesis;
+pub mod template;
+
+pub use error::{InvertError, Result};
+pub use layout::MapLayout;
+pub use points::{PointTerm, PointsConfig, PointsFit, invert_points};
+pub use project::{LatentSpace, MapLoss, MapTarget, ProjectConfig, Projection, Projector, project};
+pub use region::{RegionTransfer, blend_regions, transfer_region};
+pub use schedule::Schedule;
+pub use template::UvTemplate;
