@@ -9,7 +9,10 @@ pub fn roll1<const D: usize>(x: Tensor<D>, dim: usize) -> Tensor<D> {
     if n < 2 {
         return x;
     }
-    Tensor::cat(vec![x.clone().narrow(dim, n - 1, 1), x.narrow(dim, 0, n - 1)], dim)
+    Tensor::cat(
+        vec![x.clone().narrow(dim, n - 1, 1), x.narrow(dim, 0, n - 1)],
+        dim,
+    )
 }
 
 /// 2×2 average pooling, `[1, 1, H, W]` → `[1, 1, H/2, W/2]` (H, W even).

@@ -16,7 +16,9 @@ use hc_gan::Generator;
 use hc_gan::dataset::Normalization;
 use hc_gan::rng::{tensor_from_f64, to_f64_vec};
 use hc_gan::synthesis::SynthesisNetwork;
-use hc_geom::loss::{ChamferCloud, ChamferDirection, ChamferOptions, ChamferTarget, MovingSurface, Reduction};
+use hc_geom::loss::{
+    ChamferCloud, ChamferDirection, ChamferOptions, ChamferTarget, MovingSurface, Reduction,
+};
 use hc_geom::spatial::MeshIndex;
 use hc_geom::tensor::tensor_to_points;
 use rand::SeedableRng;
@@ -66,7 +68,7 @@ impl Default for PointsConfig {
             prior_weight: 1e-3,
             map_scale: 120.0,
             schedule: Schedule {
-                learning_rate: 0.05,
+                learning_rate: 0.1,
                 ..Schedule::default()
             },
             w_avg_samples: 10_000,
@@ -114,7 +116,11 @@ pub struct HeadGenerator<'a> {
 impl HeadGenerator<'_> {
     /// `[1, k, w_dim]` latent → (`[V, 3]` vertices, `[1, 3, H, W]` map in map units).
     pub fn vertices(&self, latent: Tensor<3>) -> Result<(Tensor<2>, Tensor<4>)> {
-        let img = synthesize(self.net, latent_to_ws(latent, self.net.num_ws), &self.noises)?;
+        let img = synthesize(
+            self.net,
+            latent_to_ws(latent, self.net.num_ws),
+            &self.noises,
+        )?;
         let map = self.layout.to_uv_map(img, self.norm)?;
         let v = self.template.displaced(map.clone() / self.map_scale)?;
         Ok((v, map))
@@ -128,7 +134,12 @@ pub enum PointTarget {
 }
 
 impl PointTarget {
-    pub fn new(points: &[Vec3], term: PointTerm, template: &UvTemplate, device: &Device) -> Result<Self> {
+    pub fn new(
+        points: &[Vec3],
+        term: PointTerm,
+        template: &UvTemplate,
+        device: &Device,
+    ) -> Result<Self> {
         if points.is_empty() {
             return invalid("the point cloud is empty");
         }
@@ -157,7 +168,9 @@ impl PointTarget {
                     .loss
                     .ok_or_else(|| InvertError::InvalidArgument("chamfer gave no loss".into()))
             }
-            PointTarget::Surface(s, pts) => Ok(s.distances(pts, &vertices, None, Reduction::Mean)?.distance),
+            PointTarget::Surface(s, pts) => {
+                Ok(s.distances(pts, &vertices, None, Reduction::Mean)?.distance)
+            }
         }
     }
 }
@@ -229,8 +242,14 @@ pub fn invert_points(
         let lr = config.schedule.learning_rate_at(t);
         let sigma = config.schedule.latent_noise_at(t, w_std);
         let latent = state.noisy_latent(sigma, &mut rng);
-        let (total, data, prior) =
-            points_objective(&head, &target, latent, w_avg.clone(), w_std, config.prior_weight)?;
+        let (total, data, prior) = points_objective(
+            &head,
+            &target,
+            latent,
+            w_avg.clone(),
+            w_std,
+            config.prior_weight,
+        )?;
         let read = |x: &Tensor<1>| -> Result<f64> { Ok(to_f64_vec(x.clone().detach())?[0]) };
         let rec = PointsRecord {
             step: i,

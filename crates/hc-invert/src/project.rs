@@ -96,7 +96,12 @@ impl ProjectConfig {
 
 /// `w_avg` (`[w_dim]`) and the projector's spread `σ_w = √(Σ_i ‖w_i − w_avg‖² / N)` from
 /// `n` mapped `z ~ N(0, I)` (seeded).
-pub fn w_statistics(g: &Generator, n: usize, seed: u64, device: &Device) -> Result<(Vec<f64>, f64)> {
+pub fn w_statistics(
+    g: &Generator,
+    n: usize,
+    seed: u64,
+    device: &Device,
+) -> Result<(Vec<f64>, f64)> {
     let mut rng = StdRng::seed_from_u64(seed ^ 0x9e37_79b9_7f4a_7c15);
     let (zd, wd) = (g.z_dim(), g.mapping.w_dim);
     let chunk = 1000.min(n);
@@ -114,7 +119,12 @@ pub fn w_statistics(g: &Generator, n: usize, seed: u64, device: &Device) -> Resu
     }
     let var: f64 = ws
         .chunks(wd)
-        .map(|w| w.iter().zip(&avg).map(|(v, a)| (v - a).powi(2)).sum::<f64>())
+        .map(|w| {
+            w.iter()
+                .zip(&avg)
+                .map(|(v, a)| (v - a).powi(2))
+                .sum::<f64>()
+        })
         .sum::<f64>()
         / n as f64;
     Ok((avg, var.sqrt()))
@@ -206,7 +216,9 @@ pub fn map_objective(
 ) -> Result<Objective> {
     let map = synthesize(net, latent_to_ws(latent, net.num_ws), noises)?;
     let data = target.distance(map.clone(), loss);
-    let noise = (noise_weight > 0.0).then(|| noise_regularizer(noises)).flatten();
+    let noise = (noise_weight > 0.0)
+        .then(|| noise_regularizer(noises))
+        .flatten();
     let total = match &noise {
         Some(n) => data.clone() + n.clone() * noise_weight,
         None => data.clone(),
@@ -271,7 +283,9 @@ impl LatentState {
         let noises: Vec<Tensor<4>> = if optimize_noise {
             noise_layers(net)
                 .iter()
-                .map(|l| normal_tensor(rng, [1, 1, l.resolution, l.resolution], device).require_grad())
+                .map(|l| {
+                    normal_tensor(rng, [1, 1, l.resolution, l.resolution], device).require_grad()
+                })
                 .collect()
         } else {
             const_noise_maps(net)
@@ -304,13 +318,12 @@ impl LatentState {
     /// One Adam update from the gradients of `loss`; then the noise renormalisation.
     pub fn update(&mut self, loss: Tensor<1>, lr: f64) -> Result<()> {
         let grads = loss.backward();
-        let g = self
-            .latent
-            .grad(&grads)
-            .ok_or_else(|| InvertError::InvalidArgument("the latent received no gradient".into()))?;
-        let (next, state) = self
-            .adam
-            .step(lr, self.latent.clone().inner(), g, self.latent_state.take());
+        let g = self.latent.grad(&grads).ok_or_else(|| {
+            InvertError::InvalidArgument("the latent received no gradient".into())
+        })?;
+        let (next, state) =
+            self.adam
+                .step(lr, self.latent.clone().inner(), g, self.latent_state.take());
         self.latent = next.autodiff().require_grad();
         self.latent_state = state;
         if self.optimize_noise {
@@ -363,11 +376,10 @@ impl Projector {
         config.validate()?;
         let generator = generator.clone().no_grad();
         let [_, c, h, w] = target.target.dims();
-        let blk = generator
-            .synthesis
-            .blocks
-            .last()
-            .ok_or_else(|| InvertError::InvalidArgument("the generator has no blocks".into()))?;
+        let blk =
+            generator.synthesis.blocks.last().ok_or_else(|| {
+                InvertError::InvalidArgument("the generator has no blocks".into())
+            })?;
         let (gc, gr) = (blk.torgb.bias.val().dims()[0], blk.resolution);
         if (c, h, w) != (gc, gr, gr) {
             return invalid(format!(
@@ -409,7 +421,11 @@ impl Projector {
             &self.state.noises,
             &self.target,
             self.config.loss,
-            if self.config.optimize_noise { self.config.noise_weight } else { 0.0 },
+            if self.config.optimize_noise {
+                self.config.noise_weight
+            } else {
+                0.0
+            },
         )?;
         let read = |x: &Tensor<1>| -> Result<f64> { Ok(to_f64_vec(x.clone().detach())?[0]) };
         let record = StepRecord {
@@ -439,7 +455,12 @@ impl Projector {
     pub fn finish(self) -> Result<Projection> {
         let net = &self.generator.synthesis;
         let ws = latent_to_ws(self.state.latent.clone().detach(), net.num_ws);
-        let noises: Vec<Tensor<4>> = self.state.noises.iter().map(|n| n.clone().detach()).collect();
+        let noises: Vec<Tensor<4>> = self
+            .state
+            .noises
+            .iter()
+            .map(|n| n.clone().detach())
+            .collect();
         let map = synthesize(net, ws, &noises)?;
         let [_, c, r, _] = map.dims();
         Ok(Projection {

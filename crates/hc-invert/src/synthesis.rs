@@ -50,7 +50,11 @@ fn layer_forward(l: &SynthesisLayer, x: Tensor<4>, w: Tensor<2>, noise: Tensor<4
 ///
 /// `ws`: `[B, num_ws, w_dim]`; `noises`: one `[1 or B, 1, R_k, R_k]` map per noise layer (in
 /// [`noise_layers`] order) → `[B, C, R, R]`.
-pub fn synthesize(net: &SynthesisNetwork, ws: Tensor<3>, noises: &[Tensor<4>]) -> Result<Tensor<4>> {
+pub fn synthesize(
+    net: &SynthesisNetwork,
+    ws: Tensor<3>,
+    noises: &[Tensor<4>],
+) -> Result<Tensor<4>> {
     let layers = noise_layers(net);
     if noises.len() != layers.len() {
         return invalid(format!(

@@ -34,7 +34,9 @@ impl UvTemplate {
         let nv = mesh.num_vertices();
         let copies = vertex_corner_uvs(nv, mesh.faces(), layout, SEAM_TOLERANCE)?;
         if let Some(v) = copies.iter().position(|c| c.is_empty()) {
-            return invalid(format!("template vertex {v} lies in no face (it has no UV)"));
+            return invalid(format!(
+                "template vertex {v} lies in no face (it has no UV)"
+            ));
         }
         let dtype = default_float_dtype(device);
         let (mut uv, mut vid, mut w) = (Vec::new(), Vec::new(), Vec::new());

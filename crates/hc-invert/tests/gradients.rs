@@ -131,7 +131,11 @@ fn grid_template(n: usize) -> TriMesh {
     let mut pos = Vec::new();
     for j in 0..n {
         for i in 0..n {
-            pos.push(Vec3::new(i as f32 / (n - 1) as f32, j as f32 / (n - 1) as f32, 0.0));
+            pos.push(Vec3::new(
+                i as f32 / (n - 1) as f32,
+                j as f32 / (n - 1) as f32,
+                0.0,
+            ));
         }
     }
     let (mut faces, mut uvs) = (Vec::new(), Vec::new());
@@ -143,7 +147,10 @@ fn grid_template(n: usize) -> TriMesh {
         for i in 0..n - 1 {
             let a = (j * n + i) as u32;
             let right = i >= (n - 1) / 2;
-            for f in [[a, a + 1, a + n as u32 + 1], [a, a + n as u32 + 1, a + n as u32]] {
+            for f in [
+                [a, a + 1, a + n as u32 + 1],
+                [a, a + n as u32 + 1, a + n as u32],
+            ] {
                 uvs.push(f.map(|v| uv(pos[v as usize], right)));
                 faces.push(f);
             }
@@ -159,7 +166,10 @@ fn grid_template(n: usize) -> TriMesh {
 fn points_objective_gradient_wrt_w() {
     let d = dev();
     let g = tiny(6, 7, &d);
-    let norm = Normalization { mean: vec![0.0; 6], std: vec![0.05; 6] };
+    let norm = Normalization {
+        mean: vec![0.0; 6],
+        std: vec![0.05; 6],
+    };
     let mesh = grid_template(6);
     let template = UvTemplate::from_mesh(&mesh, &d).unwrap();
     let head = HeadGenerator {
@@ -174,14 +184,27 @@ fn points_objective_gradient_wrt_w() {
     let points: Vec<Vec3> = (0..30)
         .map(|_| {
             use rand::Rng;
-            Vec3::new(rng.random_range(0.1..0.9), rng.random_range(0.1..0.9), rng.random_range(-0.05..0.05))
+            Vec3::new(
+                rng.random_range(0.1..0.9),
+                rng.random_range(0.1..0.9),
+                rng.random_range(-0.05..0.05),
+            )
         })
         .collect();
     let w = randn(5, [1, 1, 4], &d);
     let w_avg = randn(6, [1, 1, 4], &d);
-    for term in [PointTerm::PointToSurface, PointTerm::Chamfer { max_dist2: Some(0.5) }] {
+    for term in [
+        PointTerm::PointToSurface,
+        PointTerm::Chamfer {
+            max_dist2: Some(0.5),
+        },
+    ] {
         let target = PointTarget::new(&points, term, &template, &d).unwrap();
-        let f = |x: Tensor<3>| points_objective(&head, &target, x, w_avg.clone(), 1.3, 0.1).unwrap().0;
+        let f = |x: Tensor<3>| {
+            points_objective(&head, &target, x, w_avg.clone(), 1.3, 0.1)
+                .unwrap()
+                .0
+        };
         // The closest points on the surface are found in f32 (the BVH), so f(x ± ε) carries
         // f32 noise: measured, the point-to-surface error scales as 1/ε (2.7e-4 at 1e-6,
         // 8.2e-5 at 1e-5, 6.7e-6 at 1e-4) and is within 1e-6 at ε = 1e-3; the Chamfer term
@@ -190,7 +213,10 @@ fn points_objective_gradient_wrt_w() {
             PointTerm::PointToSurface => 1e-3,
             PointTerm::Chamfer { .. } => 1e-6,
         };
-        let o = GradCheckOptions { eps, ..GradCheckOptions::default() };
+        let o = GradCheckOptions {
+            eps,
+            ..GradCheckOptions::default()
+        };
         check_gradient(&f, &w, &o).unwrap().within(TOL).unwrap();
     }
 }
