@@ -3,6 +3,7 @@
 
 mod fit;
 mod gan;
+mod invert;
 mod mesh;
 mod output;
 mod register;
@@ -41,6 +42,8 @@ pub enum Command {
     Train(gan::TrainArgs),
     /// Sample maps from a trained run (`.npy` maps and PNG previews).
     Generate(gan::GenerateArgs),
+    /// Fit a run's latent to a full or partial UV map, or to a partial 3D point cloud.
+    Invert(invert::InvertArgs),
 }
 
 /// Run a parsed command line.
@@ -54,5 +57,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Fit(args) => fit::run(&args),
         Command::Train(args) => gan::train(&args),
         Command::Generate(args) => gan::generate_maps(&args),
+        Command::Invert(args) => invert::run(&args),
     }
 }

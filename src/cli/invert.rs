@@ -1,0 +1,539 @@
+//! `headcraft invert`: fit a run's generator to a full or partial UV map, or straight to a
+//! partial 3D point cloud, and write the completed map, the mesh, previews, the loss
+//! history and `summary.json`.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use burn::tensor::Device;
+use clap::{Args, ValueEnum};
+use glam::Vec3;
+use hc_gan::Generator;
+use hc_gan::checkpoint;
+use hc_gan::dataset::{MapDataset, Normalization, read_map};
+use hc_gan::rng::{tensor_from_f64, to_f64_vec};
+use hc_gan::train::run::{normalization_path, write_grid_png_values};
+use hc_geom::TriMesh;
+use hc_geom::io::{read_mesh, read_point_cloud, write_atomic, write_mesh, write_npy, write_png};
+use hc_geom::render::{OrthoView, render_shaded_views};
+use hc_geom::uv::{UvMap, preview_map};
+use hc_invert::{
+    LatentSpace, MapLayout, MapLoss, MapTarget, PointTerm, PointsConfig, ProjectConfig, Schedule,
+    UvTemplate, invert_points, project,
+};
+use ndarray::{ArrayD, IxDyn};
+use serde::Serialize;
+
+use super::Report;
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum LossArg {
+    L1,
+    L2,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum TermArg {
+    /// Point-to-surface: observed point → closest point on the generated triangles.
+    Surface,
+    /// One-directional pruned Chamfer: observed point → nearest generated vertex.
+    Chamfer,
+}
+
+#[derive(Debug, Args)]
+pub struct InvertArgs {
+    /// A run folder written by `headcraft train`.
+    #[arg(long)]
+    pub run: PathBuf,
+    /// Target map (`.npy` `[C, R, R]` in the data's units, or 16-bit PNG), the run's size;
+    /// non-finite texels count as unobserved.
+    #[arg(long, conflicts_with = "points")]
+    pub map: Option<PathBuf>,
+    /// Observed texels (`.npy` `[R, R]`, `[1, R, R]` or `[C, R, R]`, or a PNG; ≥ 0.5 =
+    /// observed). Default: every finite texel.
+    #[arg(long, requires = "map")]
+    pub mask: Option<PathBuf>,
+    /// Observed 3D points (PLY/OBJ) in the template's units.
+    #[arg(long, requires = "template")]
+    pub points: Option<PathBuf>,
+    /// Dense template mesh with face-corner UVs in the run's layout (OBJ with `vt`): the
+    /// generated map is sampled at its UVs and added to it.
+    #[arg(long)]
+    pub template: Option<PathBuf>,
+    /// Map units per template unit (HeadCraft's training samples: 120 working units per
+    /// FLAME metre).
+    #[arg(long, default_value_t = 120.0)]
+    pub map_scale: f64,
+    /// Output folder.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Optimisation steps.
+    #[arg(long, default_value_t = 300)]
+    pub steps: usize,
+    /// Optimise one w per synthesis input (W+) instead of one w.
+    #[arg(long)]
+    pub w_plus: bool,
+    /// Keep the generator's fixed noise instead of optimising the noise maps (map route).
+    #[arg(long)]
+    pub fixed_noise: bool,
+    /// Texel distance of the map route.
+    #[arg(long, value_enum, default_value_t = LossArg::L2)]
+    pub loss: LossArg,
+    /// Peak learning rate of the projector's ramp.
+    #[arg(long, default_value_t = 0.1)]
+    pub lr: f64,
+    /// Data term of the 3D route.
+    #[arg(long, value_enum, default_value_t = TermArg::Surface)]
+    pub term: TermArg,
+    /// Chamfer pruning: drop pairs with squared distance ≥ this (template units²).
+    #[arg(long)]
+    pub max_dist2: Option<f64>,
+    /// Weight of the W prior (3D route).
+    #[arg(long, default_value_t = 1e-3)]
+    pub prior: f64,
+    /// The run's training maps, for the per-texel mean map of `error_mean_map` (default: the
+    /// per-channel means in `normalization.json`).
+    #[arg(long)]
+    pub data: Option<PathBuf>,
+    /// Samples of `z` for `w_avg` and σ_w.
+    #[arg(long, default_value_t = 10_000)]
+    pub w_avg_samples: usize,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// What `invert` reports (also written as `summary.json`).
+#[derive(Debug, Serialize)]
+pub struct InvertSummary {
+    pub route: &'static str,
+    pub out: PathBuf,
+    pub steps: usize,
+    pub space: LatentSpace,
+    /// Map route: MSE on the observed texels (data units). 3D route: mean distance from the
+    /// observed points to the fitted surface (template units).
+    pub error_observed: f64,
+    /// 3D route: that distance at `w_avg`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error_observed_start: Option<f64>,
+    /// Complete target maps: MSE of the completed map over all texels.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error_all: Option<f64>,
+    /// Complete target maps: MSE of the dataset's mean map.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error_mean_map: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mean_map: Option<String>,
+    pub observed_fraction: Option<f64>,
+    pub final_loss: f64,
+    pub files: Vec<PathBuf>,
+}
+
+impl Report for InvertSummary {
+    fn text(&self) -> String {
+        let mut s = format!(
+            "inverted ({} route, {} steps, {:?}): error on observed {:.4e}",
+            self.route, self.steps, self.space, self.error_observed
+        );
+        if let Some(b) = self.error_observed_start {
+            s += &format!(" (at w_avg {b:.4e})");
+        }
+        if let (Some(a), Some(m)) = (self.error_all, self.error_mean_map) {
+            s += &format!("; all texels {a:.4e} (mean map {m:.4e})");
+        }
+        s + &format!("; outputs in {}", self.out.display())
+    }
+}
+
+pub fn run(args: &InvertArgs) -> anyhow::Result<()> {
+    if args.steps == 0 {
+        bail!("--steps must be positive");
+    }
+    if !(args.lr.is_finite() && args.lr > 0.0) {
+        bail!("--lr must be positive, got {}", args.lr);
+    }
+    if !(args.map_scale.is_finite() && args.map_scale > 0.0) {
+        bail!("--map-scale must be positive, got {}", args.map_scale);
+    }
+    if args.map.is_none() && args.points.is_none() {
+        bail!("give --map MAP (UV route) or --points CLOUD --template T (3D route)");
+    }
+    let device = hc_geom::backend::cpu_autodiff();
+    let (g, config) = checkpoint::load_generator(&args.run, &device)
+        .with_context(|| format!("loading the run {}", args.run.display()))?;
+    let norm = Normalization::load(&normalization_path(&args.run))?;
+    let (c, r) = (config.generator.channels, config.generator.resolution);
+    let template = match &args.template {
+        Some(p) => Some(read_template(p, &device)?),
+        None => None,
+    };
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let space = if args.w_plus { LatentSpace::WPlus } else { LatentSpace::W };
+    let summary = match (&args.map, &args.points) {
+        (Some(map), _) => invert_map(args, map, &g, &norm, c, r, space, template.as_ref(), &device)?,
+        (None, Some(points)) => {
+            let t = template.as_ref().context("--points needs --template")?;
+            invert_cloud(args, points, &g, &norm, c, space, t, &device)?
+        }
+        (None, None) => unreachable!("checked above"),
+    };
+    let text = serde_json::to_string_pretty(&summary)?;
+    write_atomic(args.out.join("summary.json"), text.as_bytes())?;
+    summary.print(args.json)
+}
+
+fn read_template(path: &Path, device: &Device) -> anyhow::Result<UvTemplate> {
+    let mesh = read_mesh(path)?;
+    if mesh.corner_uvs().is_none() {
+        bail!("{}: the template has no face-corner UVs (vt)", path.display());
+    }
+    UvTemplate::from_mesh(&mesh, device).with_context(|| format!("template {}", path.display()))
+}
+
+/// `[R·R]` or `[C·R·R]` 0/1 values from a mask file.
+fn read_mask(path: &Path, c: usize, r: usize) -> anyhow::Result<(usize, Vec<f64>)> {
+    let (mc, h, w, v) = read_map(path)?;
+    if h != r || w != r || (mc != 1 && mc != c) {
+        bail!(
+            "{}: mask is [{mc}, {h}, {w}], expected [1, {r}, {r}] or [{c}, {r}, {r}]",
+            path.display()
+        );
+    }
+    Ok((mc, v.iter().map(|&x| if x >= 0.5 { 1.0 } else { 0.0 }).collect()))
+}
+
+fn mse(a: &[f64], b: &[f64], keep: impl Fn(usize) -> bool) -> f64 {
+    let (mut s, mut n) = (0.0, 0usize);
+    for i in 0..a.len() {
+        if keep(i) {
+            s += (a[i] - b[i]).powi(2);
+            n += 1;
+        }
+    }
+    if n == 0 { 0.0 } else { s / n as f64 }
+}
+
+fn write_array(path: &Path, shape: &[usize], v: &[f64]) -> anyhow::Result<()> {
+    let a = ArrayD::from_shape_vec(IxDyn(shape), v.iter().map(|&x| x as f32).collect())?;
+    write_npy(path, &a)?;
+    Ok(())
+}
+
+fn write_csv(path: &Path, header: &str, rows: impl Iterator<Item = String>) -> anyhow::Result<()> {
+    let mut text = format!("{header}\n");
+    rows.for_each(|r| {
+        text += &r;
+        text.push('\n');
+    });
+    write_atomic(path, text.as_bytes())?;
+    Ok(())
+}
+
+fn write_render(path: &Path, mesh: &TriMesh) -> anyhow::Result<()> {
+    let views = [
+        OrthoView::looking(-Vec3::Z, 256),
+        OrthoView::looking(Vec3::X, 256),
+        OrthoView::looking(Vec3::Z, 256),
+    ];
+    write_png(path, &render_shaded_views(mesh, &views)?)?;
+    Ok(())
+}
+
+/// Sample a raw `[C, R, R]` map onto the template: the mesh and the `[3, H, W]` UV map.
+fn apply_map(
+    map: &[f64],
+    c: usize,
+    r: usize,
+    norm: &Normalization,
+    template: &UvTemplate,
+    map_scale: f64,
+    device: &Device,
+) -> anyhow::Result<(TriMesh, Vec<f64>, [usize; 3])> {
+    // `map` is raw: to_uv_map de-normalises, so pass the identity statistics.
+    let identity = Normalization {
+        mean: vec![0.0; norm.mean.len()],
+        std: vec![1.0; norm.std.len()],
+    };
+    let t = tensor_from_f64(map.to_vec(), [1, c, r, r], device);
+    let uv = MapLayout::for_channels(c).to_uv_map(t, &identity)?;
+    let [_, uc, h, w] = uv.dims();
+    if uc != 3 {
+        bail!("the run's maps have {c} channels: a template takes 3 (or 6 in the training layout)");
+    }
+    let v = template.displaced(uv.clone() / map_scale)?;
+    let mesh = template.with_positions(hc_geom::tensor::tensor_to_points(v)?)?;
+    Ok((mesh, to_f64_vec(uv)?, [uc, h, w]))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn invert_map(
+    args: &InvertArgs,
+    path: &Path,
+    g: &Generator,
+    norm: &Normalization,
+    c: usize,
+    r: usize,
+    space: LatentSpace,
+    template: Option<&UvTemplate>,
+    device: &Device,
+) -> anyhow::Result<InvertSummary> {
+    let (mc, h, w, raw) = read_map(path)?;
+    if (mc, h, w) != (c, r, r) {
+        bail!(
+            "{}: map is [{mc}, {h}, {w}], the run's generator makes [{c}, {r}, {r}]",
+            path.display()
+        );
+    }
+    let hw = r * r;
+    let (mask_c, mut mask) = match &args.mask {
+        Some(p) => read_mask(p, c, r)?,
+        None => (1, vec![1.0; hw]),
+    };
+    // Non-finite texels are unobserved: widen the mask to every channel if needed.
+    if raw.iter().any(|v| !v.is_finite()) {
+        if mask_c == 1 {
+            mask = (0..c * hw).map(|i| mask[i % hw]).collect();
+        }
+        for (m, v) in mask.iter_mut().zip(&raw) {
+            if !v.is_finite() {
+                *m = 0.0;
+            }
+        }
+    }
+    let mc = mask.len() / hw;
+    let observed = |i: usize| mask[if mc == 1 { i % hw } else { i }] > 0.5;
+    let complete = (0..c * hw).all(observed);
+    let mut normed = raw.clone();
+    for (i, v) in normed.iter_mut().enumerate() {
+        let k = i / hw;
+        let (m, s) = (norm.mean[k % norm.mean.len()], norm.std[k % norm.std.len()]);
+        *v = if v.is_finite() { (*v - m) / s } else { 0.0 };
+    }
+    let target = MapTarget::new(
+        tensor_from_f64(normed, [1, c, r, r], device),
+        Some(tensor_from_f64(mask.clone(), [1, mc, r, r], device)),
+    )
+    .with_context(|| format!("target {}", path.display()))?;
+    let cfg = ProjectConfig {
+        steps: args.steps,
+        space,
+        optimize_noise: !args.fixed_noise,
+        loss: match args.loss {
+            LossArg::L1 => MapLoss::L1,
+            LossArg::L2 => MapLoss::L2,
+        },
+        schedule: Schedule {
+            learning_rate: args.lr,
+            ..Schedule::default()
+        },
+        w_avg_samples: args.w_avg_samples,
+        seed: args.seed,
+        ..ProjectConfig::default()
+    };
+    let p = project(g, target, &cfg, device)?;
+    let mut completed = p.map.clone();
+    norm.denormalize(&mut completed, hw);
+
+    let out = &args.out;
+    let mut files = Vec::new();
+    let f = out.join("map.npy");
+    write_array(&f, &[c, r, r], &completed)?;
+    files.push(f);
+    let f = out.join("latent.npy");
+    let ws: Vec<f64> = p.ws.iter().flatten().copied().collect();
+    write_array(&f, &[p.ws.len(), p.ws[0].len()], &ws)?;
+    files.push(f);
+    // Preview: target (unobserved texels blank), completed map.
+    let shown: Vec<f64> = raw
+        .iter()
+        .enumerate()
+        .map(|(i, &v)| if observed(i) { v } else { f64::NAN })
+        .chain(completed.iter().copied())
+        .collect();
+    let f = out.join("preview.png");
+    write_grid_png_values(&shown, 2, c, r, &f)?;
+    files.push(f);
+    let f = out.join("loss.csv");
+    write_csv(
+        &f,
+        "step,total,data,noise,learning_rate",
+        p.history
+            .iter()
+            .map(|s| format!("{},{},{},{},{}", s.step, s.total, s.data, s.noise, s.learning_rate)),
+    )?;
+    files.push(f);
+    if let Some(t) = template {
+        let (mesh, uv, dims) = apply_map(&completed, c, r, norm, t, args.map_scale, device)?;
+        files.extend(write_mesh_outputs(out, &mesh, &uv, dims)?);
+    }
+
+    let (error_all, error_mean_map, mean_map) = if complete {
+        let (mean, source) = mean_map(args.data.as_deref(), norm, c, r)?;
+        (
+            Some(mse(&completed, &raw, |_| true)),
+            Some(mse(&mean, &raw, |_| true)),
+            Some(source),
+        )
+    } else {
+        (None, None, None)
+    };
+    let seen = (0..c * hw).filter(|&i| observed(i)).count();
+    Ok(InvertSummary {
+        route: "map",
+        out: out.clone(),
+        steps: args.steps,
+        space,
+        error_observed: mse(&completed, &raw, observed),
+        error_observed_start: None,
+        error_all,
+        error_mean_map,
+        mean_map,
+        observed_fraction: Some(seen as f64 / (c * hw) as f64),
+        final_loss: p.history.last().map(|s| s.total).unwrap_or(f64::NAN),
+        files,
+    })
+}
+
+/// The dataset's mean map `[C·R·R]` (raw units) and where it came from.
+fn mean_map(
+    data: Option<&Path>,
+    norm: &Normalization,
+    c: usize,
+    r: usize,
+) -> anyhow::Result<(Vec<f64>, String)> {
+    let hw = r * r;
+    match data {
+        Some(dir) => {
+            let ds = MapDataset::load(dir)?;
+            if (ds.channels, ds.resolution) != (c, r) {
+                bail!(
+                    "{}: maps are [{}, {r2}, {r2}], the run's are [{c}, {r}, {r}]",
+                    dir.display(),
+                    ds.channels,
+                    r2 = ds.resolution
+                );
+            }
+            let n = ds.maps.len() as f64;
+            let mut m: Vec<f64> = (0..c * hw)
+                .map(|i| ds.maps.iter().map(|x| x[i]).sum::<f64>() / n)
+                .collect();
+            ds.normalization.denormalize(&mut m, hw);
+            Ok((m, format!("per-texel mean of {}", dir.display())))
+        }
+        None => {
+            let mut m = vec![0.0; c * hw];
+            norm.denormalize(&mut m, hw);
+            Ok((m, "per-channel means of normalization.json".into()))
+        }
+    }
+}
+
+fn write_mesh_outputs(
+    out: &Path,
+    mesh: &TriMesh,
+    uv: &[f64],
+    dims: [usize; 3],
+) -> anyhow::Result<Vec<PathBuf>> {
+    let mut files = Vec::new();
+    let f = out.join("mesh.obj");
+    write_mesh(&f, mesh)?;
+    files.push(f);
+    let f = out.join("render.png");
+    write_render(&f, mesh)?;
+    files.push(f);
+    let f = out.join("uv_map.npy");
+    write_array(&f, &dims, uv)?;
+    files.push(f);
+    let [c, h, w] = dims;
+    let m = UvMap::new(c, h, w, uv.iter().map(|&v| v as f32).collect())?;
+    let f = out.join("uv_map.png");
+    write_png(&f, &preview_map(&m)?)?;
+    files.push(f);
+    Ok(files)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn invert_cloud(
+    args: &InvertArgs,
+    path: &Path,
+    g: &Generator,
+    norm: &Normalization,
+    c: usize,
+    space: LatentSpace,
+    template: &UvTemplate,
+    device: &Device,
+) -> anyhow::Result<InvertSummary> {
+    let cloud = read_point_cloud(path)?;
+    if cloud.points.is_empty() {
+        bail!("{}: the point cloud is empty", path.display());
+    }
+    let layout = MapLayout::for_channels(c);
+    let uv_channels = if layout == MapLayout::Halves { c / 2 } else { c };
+    if uv_channels != 3 {
+        bail!("the run's maps have {c} channels: the 3D route needs 3 (or 6 in the training layout)");
+    }
+    let cfg = PointsConfig {
+        steps: args.steps,
+        space,
+        term: match args.term {
+            TermArg::Surface => PointTerm::PointToSurface,
+            TermArg::Chamfer => PointTerm::Chamfer {
+                max_dist2: args.max_dist2,
+            },
+        },
+        prior_weight: args.prior,
+        map_scale: args.map_scale,
+        schedule: Schedule {
+            learning_rate: args.lr,
+            ..Schedule::default()
+        },
+        w_avg_samples: args.w_avg_samples,
+        seed: args.seed,
+    };
+    let fit = invert_points(g, norm, layout, template, &cloud.points, &cfg, device)
+        .with_context(|| format!("fitting to {}", path.display()))?;
+    let out = &args.out;
+    let mut files = write_mesh_outputs(out, &fit.mesh, &fit.map, fit.map_dims)?;
+    // The generated map in the run's own format too (the training layout for 6 channels).
+    let f = out.join("map.npy");
+    let [uc, h, w] = fit.map_dims;
+    let own = match layout {
+        MapLayout::Square => fit.map.clone(),
+        MapLayout::Halves => {
+            let m = UvMap::new(uc, h, w, fit.map.iter().map(|&v| v as f32).collect())?;
+            hc_geom::uv::split_halves(&m)?.data.iter().map(|&v| v as f64).collect()
+        }
+    };
+    write_array(&f, &[c, h, own.len() / (c * h)], &own)?;
+    files.push(f);
+    let f = out.join("latent.npy");
+    let ws: Vec<f64> = fit.ws.iter().flatten().copied().collect();
+    write_array(&f, &[fit.ws.len(), fit.ws[0].len()], &ws)?;
+    files.push(f);
+    let f = out.join("loss.csv");
+    write_csv(
+        &f,
+        "step,total,data,prior,learning_rate",
+        fit.history
+            .iter()
+            .map(|s| format!("{},{},{},{},{}", s.step, s.total, s.data, s.prior, s.learning_rate)),
+    )?;
+    files.push(f);
+    Ok(InvertSummary {
+        route: "points",
+        out: out.clone(),
+        steps: args.steps,
+        space,
+        error_observed: fit.distance_after,
+        error_observed_start: Some(fit.distance_before),
+        error_all: None,
+        error_mean_map: None,
+        mean_map: None,
+        observed_fraction: None,
+        final_loss: fit.history.last().map(|s| s.total).unwrap_or(f64::NAN),
+        files,
+    })
+}
