@@ -88,7 +88,7 @@ pub struct InvertArgs {
     /// Chamfer pruning: drop pairs with squared distance ≥ this (template units²).
     #[arg(long)]
     pub max_dist2: Option<f64>,
-    /// Weight of the W prior (3D route).
+    /// Weight of the W prior against the mean squared distance in map units (3D route).
     #[arg(long, default_value_t = 1e-3)]
     pub prior: f64,
     /// The run's training maps, for the per-texel mean map of `error_mean_map` (default: the
@@ -171,9 +171,23 @@ pub fn run(args: &InvertArgs) -> anyhow::Result<()> {
     };
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
-    let space = if args.w_plus { LatentSpace::WPlus } else { LatentSpace::W };
+    let space = if args.w_plus {
+        LatentSpace::WPlus
+    } else {
+        LatentSpace::W
+    };
     let summary = match (&args.map, &args.points) {
-        (Some(map), _) => invert_map(args, map, &g, &norm, c, r, space, template.as_ref(), &device)?,
+        (Some(map), _) => invert_map(
+            args,
+            map,
+            &g,
+            &norm,
+            c,
+            r,
+            space,
+            template.as_ref(),
+            &device,
+        )?,
         (None, Some(points)) => {
             let t = template.as_ref().context("--points needs --template")?;
             invert_cloud(args, points, &g, &norm, c, space, t, &device)?
@@ -188,7 +202,10 @@ pub fn run(args: &InvertArgs) -> anyhow::Result<()> {
 fn read_template(path: &Path, device: &Device) -> anyhow::Result<UvTemplate> {
     let mesh = read_mesh(path)?;
     if mesh.corner_uvs().is_none() {
-        bail!("{}: the template has no face-corner UVs (vt)", path.display());
+        bail!(
+            "{}: the template has no face-corner UVs (vt)",
+            path.display()
+        );
     }
     UvTemplate::from_mesh(&mesh, device).with_context(|| format!("template {}", path.display()))
 }
@@ -202,7 +219,12 @@ fn read_mask(path: &Path, c: usize, r: usize) -> anyhow::Result<(usize, Vec<f64>
             path.display()
         );
     }
-    Ok((mc, v.iter().map(|&x| if x >= 0.5 { 1.0 } else { 0.0 }).collect()))
+    Ok((
+        mc,
+        v.iter()
+            .map(|&x| if x >= 0.5 { 1.0 } else { 0.0 })
+            .collect(),
+    ))
 }
 
 fn mse(a: &[f64], b: &[f64], keep: impl Fn(usize) -> bool) -> f64 {
@@ -360,9 +382,12 @@ fn invert_map(
     write_csv(
         &f,
         "step,total,data,noise,learning_rate",
-        p.history
-            .iter()
-            .map(|s| format!("{},{},{},{},{}", s.step, s.total, s.data, s.noise, s.learning_rate)),
+        p.history.iter().map(|s| {
+            format!(
+                "{},{},{},{},{}",
+                s.step, s.total, s.data, s.noise, s.learning_rate
+            )
+        }),
     )?;
     files.push(f);
     if let Some(t) = template {
@@ -471,9 +496,15 @@ fn invert_cloud(
         bail!("{}: the point cloud is empty", path.display());
     }
     let layout = MapLayout::for_channels(c);
-    let uv_channels = if layout == MapLayout::Halves { c / 2 } else { c };
+    let uv_channels = if layout == MapLayout::Halves {
+        c / 2
+    } else {
+        c
+    };
     if uv_channels != 3 {
-        bail!("the run's maps have {c} channels: the 3D route needs 3 (or 6 in the training layout)");
+        bail!(
+            "the run's maps have {c} channels: the 3D route needs 3 (or 6 in the training layout)"
+        );
     }
     let cfg = PointsConfig {
         steps: args.steps,
@@ -504,7 +535,11 @@ fn invert_cloud(
         MapLayout::Square => fit.map.clone(),
         MapLayout::Halves => {
             let m = UvMap::new(uc, h, w, fit.map.iter().map(|&v| v as f32).collect())?;
-            hc_geom::uv::split_halves(&m)?.data.iter().map(|&v| v as f64).collect()
+            hc_geom::uv::split_halves(&m)?
+                .data
+                .iter()
+                .map(|&v| v as f64)
+                .collect()
         }
     };
     write_array(&f, &[c, h, own.len() / (c * h)], &own)?;
@@ -517,9 +552,12 @@ fn invert_cloud(
     write_csv(
         &f,
         "step,total,data,prior,learning_rate",
-        fit.history
-            .iter()
-            .map(|s| format!("{},{},{},{},{}", s.step, s.total, s.data, s.prior, s.learning_rate)),
+        fit.history.iter().map(|s| {
+            format!(
+                "{},{},{},{},{}",
+                s.step, s.total, s.data, s.prior, s.learning_rate
+            )
+        }),
     )?;
     files.push(f);
     Ok(InvertSummary {

@@ -49,7 +49,7 @@ pub struct PointsConfig {
     pub steps: usize,
     pub space: LatentSpace,
     pub term: PointTerm,
-    /// Weight of the W prior.
+    /// Weight of the W prior, against the mean squared distance in map units.
     pub prior_weight: f64,
     /// Map units per mesh unit: offsets are `map / map_scale` (HeadCraft's training samples
     /// are in working units, 120 × FLAME metres).
@@ -182,7 +182,8 @@ pub fn w_prior(latent: Tensor<3>, w_avg: Tensor<3>, w_std: f64) -> Tensor<1> {
     (latent - w_avg).square().sum() / (k as f64 * w_std * w_std)
 }
 
-/// The full 3D objective `distance + λ · prior` and its terms.
+/// The full 3D objective `s² · distance + λ · prior` and its terms, with `s` the map scale
+/// (the mean squared distance is measured in map units).
 pub fn points_objective(
     head: &HeadGenerator,
     target: &PointTarget,
@@ -192,7 +193,9 @@ pub fn points_objective(
     prior_weight: f64,
 ) -> Result<(Tensor<1>, Tensor<1>, Tensor<1>)> {
     let (v, _) = head.vertices(latent.clone())?;
-    let data = target.distance(v)?;
+    // In map units², so that the prior weight means the same whatever the mesh units
+    // (HeadCraft: working units for a template in FLAME metres).
+    let data = target.distance(v)? * (head.map_scale * head.map_scale);
     let prior = w_prior(latent, w_avg, w_std);
     Ok((data.clone() + prior.clone() * prior_weight, data, prior))
 }
