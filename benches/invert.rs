@@ -1,0 +1,60 @@
+//! One latent-inversion step at the peer benchmark config (`../shared/peer/inversion_bench.py`):
+//! the randomly initialised 64², 1-channel StyleGAN2 generator (z = w = 256, 8 mapping layers,
+//! channel_base 4096, channel_max 256), frozen, fixed noise; W+ from `w_avg` (10 000 mapped
+//! z); target G(z) for a random z; a fixed random 30 % mask; masked MSE; Adam lr 0.01.
+//!
+//! `invert_step`: synthesis forward, masked MSE, backward to the latent, Adam, loss read back
+//! (as the reference's `loss.item()`). Compare with the PyTorch reference on the same machine.
+
+use burn::module::Module;
+use criterion::{Criterion, criterion_group, criterion_main};
+use hc_gan::rng::{normal_tensor, tensor_from_f64};
+use hc_gan::{Generator, GeneratorConfig, NoiseMode};
+use hc_invert::{LatentSpace, MapLoss, MapTarget, ProjectConfig, Projector, Schedule};
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+
+fn bench(c: &mut Criterion) {
+    let device = hc_geom::backend::cpu_autodiff();
+    let g = Generator::new(&GeneratorConfig::benchmark(), 0, &device)
+        .unwrap()
+        .no_grad();
+    let mut rng = StdRng::seed_from_u64(1);
+    let z = normal_tensor(&mut rng, [1, 256], &device);
+    let target = g.synthesis.forward(
+        g.mapping.forward_ws(z, 1.0, None),
+        NoiseMode::Const,
+        &mut rng,
+    );
+    let r = 64;
+    let mask: Vec<f64> = (0..r * r)
+        .map(|_| if rng.random::<f64>() < 0.3 { 1.0 } else { 0.0 })
+        .collect();
+    let mask = tensor_from_f64(mask, [1, 1, r, r], &device);
+    let config = ProjectConfig {
+        steps: usize::MAX / 2,
+        space: LatentSpace::WPlus,
+        optimize_noise: false,
+        loss: MapLoss::L2,
+        schedule: Schedule::constant(0.01),
+        w_avg_samples: 10_000,
+        ..ProjectConfig::default()
+    };
+    let mut p = Projector::new(
+        &g,
+        MapTarget::new(target.detach(), Some(mask)).unwrap(),
+        &config,
+        &device,
+    )
+    .unwrap();
+    for _ in 0..5 {
+        p.step().unwrap();
+    }
+    let mut group = c.benchmark_group("invert");
+    group.sample_size(20);
+    group.bench_function("invert_step", |b| b.iter(|| p.step().unwrap()));
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
