@@ -125,6 +125,26 @@ proptest! {
     }
 }
 
+proptest! {
+    #![proptest_config(ProptestConfig {
+        cases: 3,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(0x5455_5654),
+        ..ProptestConfig::default()
+    })]
+
+    /// Template offsets (sampler at every UV copy, seam copies averaged by scatter-add)
+    /// against a random cotangent, w.r.t. the map.
+    #[test]
+    fn template_offsets_gradient(seed in 0u64..1000, n in 4usize..7) {
+        let d = dev();
+        let template = UvTemplate::from_mesh(&grid_template(n), &d).unwrap();
+        let map = randn(seed, [1, 3, 5, 7], &d);
+        let r = randn(seed + 1, [n * n, 3], &d);
+        let f = |m: Tensor<4>| (template.offsets(m).unwrap() * r.clone()).sum();
+        check_gradient(f, &map, &GradCheckOptions::default()).unwrap().within(TOL).unwrap();
+    }
+}
+
 /// A small open grid in the plane z = 0 with UVs = (x, y), a seam down the middle
 /// (the right half's UVs are shifted), `n × n` vertices.
 fn grid_template(n: usize) -> TriMesh {

@@ -301,4 +301,17 @@ fn region_transfer_takes_the_region_from_one_fit_and_the_rest_from_the_other() {
     let err_b = mse(&maps[1], &composite, |_| true);
     eprintln!("region transfer: MSE to the composite {err:.3e} (head B alone {err_b:.3e})");
     assert!(err < 0.1 * err_b);
+
+    // Applied to the source template: every vertex gets the blended map's offsets.
+    let head = ProceduralHead::build(ProceduralConfig::coarse()).unwrap();
+    let template = UvTemplate::from_mesh(&head.template.mesh, &d).unwrap();
+    let map = tensor_from_f64(tr.map.clone(), [1, c, res, res], &d);
+    let v = hc_geom::tensor::tensor_to_points(template.displaced(map * 0.01).unwrap()).unwrap();
+    assert_eq!(v.len(), head.template.mesh.num_vertices());
+    let moved = v
+        .iter()
+        .zip(head.template.mesh.positions())
+        .filter(|(a, b)| (**a - **b).length() > 1e-6)
+        .count();
+    assert!(moved > v.len() / 2, "{moved} of {} vertices moved", v.len());
 }
