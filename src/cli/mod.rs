@@ -4,6 +4,7 @@
 mod eval;
 mod fit;
 mod gan;
+mod invert;
 mod mesh;
 mod output;
 mod register;
@@ -52,6 +53,8 @@ pub enum Command {
     Sample(sample::SampleArgs),
     /// Animate a detailed head through an expression sequence (numbered meshes, strip, GIF).
     Animate(sample::AnimateArgs),
+    /// Fit a run's latent to a full or partial UV map, or to a partial 3D point cloud.
+    Invert(invert::InvertArgs),
 }
 
 /// Run a parsed command line.
@@ -69,5 +72,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Baseline(cmd) => eval::baseline(cmd),
         Command::Sample(args) => sample::sample(&args),
         Command::Animate(args) => sample::animate(&args),
+        Command::Invert(args) => invert::run(&args),
     }
 }
