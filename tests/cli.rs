@@ -206,6 +206,8 @@ fn demo_runs_the_pipeline_and_its_report_links_resolve() {
         "0.016",
         "--samples",
         "2",
+        "--eval-points",
+        "2000",
         "--json",
     ]);
     assert!(
@@ -228,6 +230,12 @@ fn demo_runs_the_pipeline_and_its_report_links_resolve() {
         assert!(e["stage2"].as_f64().unwrap().is_finite());
     }
     assert_eq!(s["gan"]["steps"], 4);
+    for method in ["ours", "pca", "template"] {
+        let m = &s["metrics"][method];
+        for k in ["mmd", "cov", "nna", "jsd"] {
+            assert!(m[k].as_f64().unwrap().is_finite(), "{method}.{k}: {m}");
+        }
+    }
     let files: Vec<&str> = s["files"]
         .as_array()
         .unwrap()
@@ -246,7 +254,7 @@ fn demo_runs_the_pipeline_and_its_report_links_resolve() {
             links += 1;
         }
     }
-    assert!(links >= 2 * 4 + 2, "{links} links");
+    assert!(links >= 2 * 4 + 2 + 2 * 2 + 1, "{links} links");
     let sample = hc_geom::uv::read_map_npy(out.join("samples/map-00000.npy")).unwrap();
     assert_eq!(sample.shape(), [6, 16, 16]);
 }

@@ -4,10 +4,12 @@
 //! displacements and scanner artefacts (`synth`) → two-stage registration of every scan
 //! with the paper's losses (`register`) → UV offset maps in the head's face/scalp layout
 //! and their 6-channel training samples → a short StyleGAN2 run on them (`train`) → new
-//! maps sampled from it (`generate`) → one folder with an `index.html` report. The later
-//! stages of the paper (sampling meshes on new identities, animation, inversion,
-//! evaluation) join as they land; `summary.json` lists what ran.
+//! maps sampled from it (`generate`) → detailed heads on random identities (`sample`), with
+//! the PCA and template-only baselines → Table 1 against held-out scans (`eval`) → one
+//! folder with an `index.html` report. Animation and inversion join next; `summary.json`
+//! lists what ran.
 
+mod heads;
 mod report;
 
 use std::path::{Path, PathBuf};
@@ -23,7 +25,9 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
 use crate::cli::synth::{SynthArgs, write_dataset};
+use crate::pipeline::baseline::pca_maps;
 use crate::pipeline::dataset::Shard;
+use crate::pipeline::eval::metrics_json;
 use crate::pipeline::register::{DatasetSummary, RegisterOptions, StageMasks, register_dataset};
 
 /// Settings presets: `fast` runs in minutes on 2 CPU cores; `paper` uses the paper's
@@ -61,9 +65,12 @@ pub struct DemoArgs {
     /// 2 in the fast profile; the paper profile uses HeadCraft's adaptive subdivision).
     #[arg(long)]
     pub dense_levels: Option<u32>,
-    /// Maps sampled from the trained GAN.
+    /// Maps sampled from the trained GAN (and heads built from them).
     #[arg(long, default_value_t = 8)]
     pub samples: usize,
+    /// Points sampled per mesh for the evaluation metrics (HeadCraft: 10,000).
+    #[arg(long, default_value_t = 10_000)]
+    pub eval_points: usize,
     /// Seed of every random choice.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -85,6 +92,7 @@ pub struct DemoSettings {
     pub gan_resolution: usize,
     pub gan_kimg: f64,
     pub samples: usize,
+    pub eval_points: usize,
     pub seed: u64,
 }
 
@@ -110,13 +118,14 @@ impl DemoArgs {
             gan_resolution: self.gan_resolution.unwrap_or(if paper { 256 } else { 32 }),
             gan_kimg: self.gan_kimg.unwrap_or(if paper { 2000.0 } else { 2.0 }),
             samples: self.samples,
+            eval_points: self.eval_points,
             seed: self.seed,
         };
         if matches!(s.subdivision, SubdivisionParams::Uniform { levels } if levels > 3) {
             anyhow::bail!("--dense-levels must be at most 3");
         }
-        if s.subjects == 0 || s.samples == 0 {
-            anyhow::bail!("--subjects and --samples must be positive");
+        if s.subjects == 0 || s.samples == 0 || s.eval_points == 0 {
+            anyhow::bail!("--subjects, --samples and --eval-points must be positive");
         }
         if !(s.gan_resolution.is_power_of_two() && (8..=1024).contains(&s.gan_resolution)) {
             anyhow::bail!(
@@ -141,6 +150,9 @@ pub struct DemoSummary {
     /// displaced surface before / after stage 1 / after stage 2 (mm).
     pub registration: DatasetSummary,
     pub gan: GanSummary,
+    /// Table 1 on the demo: `{method: {mmd, cov, nna, jsd}}` against the held-out scans
+    /// (COV and 1-NNA in %).
+    pub metrics: serde_json::Value,
     pub stages_run: Vec<&'static str>,
     pub stages_pending: Vec<&'static str>,
     /// Every file of the report, relative to `out`.
@@ -276,24 +288,67 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     let (maps, c, r) = generate(&out.join("gan"), settings.samples, 1.0, settings.seed, &cpu)?;
     write_maps(&maps, c, r, &samples)?;
 
+    // Detailed heads on random identities: the GAN's maps, the PCA baseline's maps, and
+    // the bare (pre-smoothed) templates of the same identities; then Table 1 against a
+    // held-out synthetic set that nothing above has seen.
+    let template = heads::HeadTemplate::new(&settings, &cpu)?;
+    let ours = template.apply(
+        &maps,
+        c,
+        r,
+        settings.seed,
+        &fresh_dir(&out.join("heads"))?,
+        &cpu,
+    )?;
+    let dataset = MapDataset::load(&maps_dir)?;
+    let components = dataset.len().saturating_sub(1).clamp(1, 16);
+    let pca_maps = pca_maps(&dataset, components, settings.samples, settings.seed)?;
+    let pca = template.apply(
+        &pca_maps,
+        dataset.channels,
+        dataset.resolution,
+        settings.seed,
+        &fresh_dir(&out.join("pca_heads"))?,
+        &cpu,
+    )?;
+    let heldout = fresh_dir(&out.join("heldout"))?;
+    write_dataset(&SynthArgs {
+        count: settings.subjects.max(2),
+        out: heldout.clone(),
+        seed: settings.seed.wrapping_add(1000),
+        expressions: 1,
+        pixel_mm: 1.5,
+        noise_mm: 0.2,
+        dense_levels: 2,
+        coarse: settings.coarse_head,
+        json: false,
+    })
+    .context("synthesising the held-out set")?;
+    let eval = heads::evaluate(
+        &heldout,
+        &ours,
+        &pca,
+        settings.eval_points,
+        &out.join("eval"),
+    )?;
+
     let mut summary = DemoSummary {
         out: out.clone(),
         settings,
         seconds: 0.0,
         registration,
         gan,
+        metrics: metrics_json(&eval),
         stages_run: vec![
             "synthetic dataset (procedural heads, multi-view scans)",
             "two-stage registration",
             "UV offset maps and training samples",
             "StyleGAN2 training",
             "map sampling",
+            "detailed heads on random identities (GAN and PCA maps, template baseline)",
+            "evaluation against held-out scans (MMD, COV, 1-NNA, JSD)",
         ],
-        stages_pending: vec![
-            "meshes on new identities and animation",
-            "inversion",
-            "evaluation",
-        ],
+        stages_pending: vec!["animation", "inversion"],
         files: Vec::new(),
     };
     summary.seconds = start.elapsed().as_secs_f64();

@@ -102,6 +102,42 @@ pub fn write_index(out: &Path, summary: &DemoSummary) -> anyhow::Result<Vec<Stri
         "<p><img src=\"{grid}\" alt=\"generated maps\"><br>maps sampled from the \
          trained generator</p>"
     )?;
+    h += "<h2>Detailed heads on random identities</h2>\n<div class=\"row\">";
+    for i in 0..summary.settings.samples.min(4) {
+        let rel = link(format!("heads/sample-{i:05}/preview.png"))?;
+        writeln!(
+            h,
+            "<div><img src=\"{rel}\" alt=\"head {i}\"><br>GAN map {i}</div>"
+        )?;
+    }
+    h += "</div>\n<div class=\"row\">";
+    for i in 0..summary.settings.samples.min(4) {
+        let rel = link(format!("pca_heads/sample-{i:05}/preview.png"))?;
+        writeln!(
+            h,
+            "<div><img src=\"{rel}\" alt=\"PCA head {i}\"><br>PCA map {i}</div>"
+        )?;
+    }
+    h += "</div>\n<h2>Evaluation</h2>\n<p>Against held-out synthetic scans (their \
+          ground-truth displaced heads); PointFlow's definitions, clouds in the reference \
+          set's unit sphere.</p>\n<table><tr><th>method</th><th>MMD-CD ↓</th>\
+          <th>COV % ↑</th><th>1-NNA % (50 best)</th><th>JSD ↓</th></tr>\n";
+    if let Some(rows) = summary.metrics.as_object() {
+        for (method, m) in rows {
+            let f = |k: &str| m[k].as_f64().unwrap_or(f64::NAN);
+            writeln!(
+                h,
+                "<tr><td>{method}</td><td>{:.3e}</td><td>{:.1}</td><td>{:.1}</td><td>{:.3}</td></tr>",
+                f("mmd"),
+                f("cov"),
+                f("nna"),
+                f("jsd")
+            )?;
+        }
+    }
+    h += "</table>\n";
+    let fig = link("eval/metrics.png".into())?;
+    writeln!(h, "<p><img src=\"{fig}\" alt=\"metrics\"></p>")?;
     writeln!(
         h,
         "<h2>Pending</h2>\n<p>{}</p>\n<p>Numbers: <a href=\"summary.json\">summary.json</a>.\
