@@ -367,3 +367,118 @@ fn baselines_write_template_heads_and_pca_maps() {
     assert_clean_failure(&bad, "none");
     assert!(!d.join("pca2").exists());
 }
+
+/// `eval --run`: a tiny trained run's maps become heads on random identities (`ours`), the
+/// PCA baseline's maps on the same identities (`pca`), and their bare templates
+/// (`template`), all scored against a held-out synthetic set.
+#[test]
+fn eval_run_samples_heads_from_a_run_and_scores_the_three_methods() {
+    let dir = tempfile::tempdir().unwrap();
+    let maps = dir.path().join("maps");
+    std::fs::create_dir_all(&maps).unwrap();
+    let mut rng = StdRng::seed_from_u64(5);
+    for i in 0..4 {
+        // 6-channel training samples in working units (small, smooth offsets).
+        let (c, r) = (6usize, 8usize);
+        let phase: f32 = rng.random_range(0.0..6.0);
+        let v: Vec<f32> = (0..c * r * r)
+            .map(|k| 0.05 * ((k % r) as f32 * 0.7 + phase).sin())
+            .collect();
+        let a = ndarray::ArrayD::from_shape_vec(vec![c, r, r], v).unwrap();
+        hc_geom::io::write_npy(maps.join(format!("m{i}.npy")), &a).unwrap();
+    }
+    let run = dir.path().join("run");
+    let train = headcraft(&[
+        "train",
+        "--data",
+        s(&maps),
+        "--out",
+        s(&run),
+        "--kimg",
+        "0.008",
+        "--latent",
+        "8",
+        "--mapping-layers",
+        "1",
+        "--channel-base",
+        "32",
+        "--channel-max",
+        "4",
+        "--batch",
+        "4",
+    ]);
+    assert!(
+        train.status.success(),
+        "{}",
+        String::from_utf8_lossy(&train.stderr)
+    );
+    let real = dir.path().join("real");
+    let synth = headcraft(&[
+        "synth",
+        "--count",
+        "2",
+        "--expressions",
+        "1",
+        "--out",
+        s(&real),
+        "--seed",
+        "11",
+        "--pixel-mm",
+        "4",
+        "--dense-levels",
+        "1",
+        "--coarse",
+    ]);
+    assert!(
+        synth.status.success(),
+        "{}",
+        String::from_utf8_lossy(&synth.stderr)
+    );
+    let out = dir.path().join("eval");
+    let eval = headcraft(&[
+        "eval",
+        "--run",
+        s(&run),
+        "--pca-maps",
+        s(&maps),
+        "--real",
+        s(&real),
+        "--layout-file",
+        "gt_dense.ply",
+        "--count",
+        "2",
+        "--coarse",
+        "--dense-levels",
+        "1",
+        "--points",
+        "1000",
+        "--jsd-resolution",
+        "32",
+        "--out",
+        s(&out),
+        "--json",
+    ]);
+    assert!(
+        eval.status.success(),
+        "{}",
+        String::from_utf8_lossy(&eval.stderr)
+    );
+    let metrics: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    for method in ["ours", "pca", "template"] {
+        for k in ["mmd", "cov", "nna", "jsd"] {
+            assert!(
+                metrics[method][k].as_f64().unwrap().is_finite(),
+                "{method}.{k}"
+            );
+        }
+    }
+    for m in ["ours", "pca"] {
+        assert!(
+            out.join("heads")
+                .join(m)
+                .join("sample-00001/head.ply")
+                .is_file()
+        );
+    }
+}

@@ -17,6 +17,8 @@ use crate::pipeline::eval::{
     EvalResult, MeshSet, evaluate_methods, load_mesh_folder, nearest_training_samples, pair_figure,
     write_tables,
 };
+use crate::pipeline::heads::HeadTemplate;
+use hc_geom::subdiv::SubdivisionParams;
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum NormalizationArg {
@@ -45,8 +47,30 @@ pub struct EvalArgs {
     #[arg(long)]
     pub real: PathBuf,
     /// A method's meshes as NAME=DIR (repeat: ours=DIR, pca=DIR, template=DIR).
-    #[arg(long = "method", value_name = "NAME=DIR", required = true)]
+    #[arg(
+        long = "method",
+        value_name = "NAME=DIR",
+        required_unless_present = "run"
+    )]
     pub methods: Vec<String>,
+    /// A `headcraft train` run: `--count` maps (16 by default) are sampled from it and put
+    /// on random identities of the procedural head (`ours`); the bare pre-smoothed heads of
+    /// the same identities are `template`, and with `--pca-maps` the PCA baseline's maps on
+    /// them are `pca`. The heads are kept in `OUT/heads/`.
+    #[arg(long)]
+    pub run: Option<PathBuf>,
+    /// The run's training maps, for the PCA baseline (with `--run`).
+    #[arg(long, requires = "run")]
+    pub pca_maps: Option<PathBuf>,
+    /// With `--run`: truncation ψ of the sampled latents.
+    #[arg(long, default_value_t = 1.0)]
+    pub truncation: f64,
+    /// With `--run`: the coarse procedural head (the one `synth --coarse` scans).
+    #[arg(long)]
+    pub coarse: bool,
+    /// With `--run`: uniform Butterfly levels instead of HeadCraft's adaptive subdivision.
+    #[arg(long)]
+    pub dense_levels: Option<u32>,
     /// Training meshes: draws each generated head of the first method beside its nearest
     /// training sample (`nearest_training.png`, memorisation check).
     #[arg(long)]
@@ -173,6 +197,46 @@ pub(crate) fn staged<T>(
     }
 }
 
+/// The `--run` methods: `ours` (the run's maps on random identities), `pca` (with
+/// `--pca-maps`) and `template` (the bare heads of the same identities), written to `heads`.
+fn run_methods(
+    args: &EvalArgs,
+    run: &Path,
+    heads: &Path,
+) -> anyhow::Result<Vec<(String, Vec<hc_geom::TriMesh>)>> {
+    if !args.truncation.is_finite() {
+        bail!("--truncation must be finite, got {}", args.truncation);
+    }
+    let device = hc_geom::backend::device(hc_geom::backend::BackendKind::Cpu)?;
+    let subdivision = match args.dense_levels {
+        Some(levels) => SubdivisionParams::Uniform { levels },
+        None => SubdivisionParams::HEADCRAFT,
+    };
+    let template = HeadTemplate::procedural(args.coarse, subdivision, &device)?;
+    let count = args.count.unwrap_or(16);
+    let (maps, c, r) = hc_gan::train::generate(run, count, args.truncation, args.seed, &device)
+        .with_context(|| format!("generating from the run {}", run.display()))?;
+    let ours = template.apply(&maps, c, r, args.seed, &heads.join("ours"), &device)?;
+    let mut out = vec![("ours".to_string(), ours.detailed)];
+    if let Some(dir) = &args.pca_maps {
+        let data = hc_gan::dataset::MapDataset::load(dir)
+            .with_context(|| format!("reading the PCA training maps in {}", dir.display()))?;
+        let components = data.len().saturating_sub(1).clamp(1, 32);
+        let maps = pca_maps(&data, components, count, args.seed)?;
+        let pca = template.apply(
+            &maps,
+            data.channels,
+            data.resolution,
+            args.seed,
+            &heads.join("pca"),
+            &device,
+        )?;
+        out.push(("pca".to_string(), pca.detailed));
+    }
+    out.push(("template".to_string(), ours.templates));
+    Ok(out)
+}
+
 pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     if args.count == Some(0) {
         bail!("--count must be at least 1");
@@ -209,20 +273,27 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
         normalization: args.normalization.into(),
         jsd_resolution: args.jsd_resolution,
     };
-    let pairs: Vec<(String, Vec<hc_geom::TriMesh>)> = methods
-        .iter()
-        .map(|(n, s)| (n.clone(), s.meshes.clone()))
-        .collect();
-    let result = evaluate_methods(&real.meshes, &pairs, options)?;
     let summary = staged(&args.out, |dir| {
+        let mut pairs: Vec<(String, Vec<hc_geom::TriMesh>)> = match &args.run {
+            Some(run) => run_methods(args, run, &dir.join("heads"))?,
+            None => Vec::new(),
+        };
+        pairs.extend(methods.iter().map(|(n, s)| (n.clone(), s.meshes.clone())));
+        let names: Vec<Vec<String>> = pairs
+            .iter()
+            .map(|(n, m)| match methods.iter().find(|(name, _)| name == n) {
+                Some((_, set)) => set.names.clone(),
+                None => (0..m.len()).map(|i| format!("{n}/sample-{i:05}")).collect(),
+            })
+            .collect();
+        let result = evaluate_methods(&real.meshes, &pairs, options)?;
         write_tables(dir, &result)?;
         if let Some(train) = &train {
-            let (name, first) = &methods[0];
-            let shown = first.meshes.len().min(4);
-            let nearest =
-                nearest_training_samples(&first.meshes, &train.meshes, args.points, args.seed)?;
+            let ((name, first), first_names) = (&pairs[0], &names[0]);
+            let shown = first.len().min(4);
+            let nearest = nearest_training_samples(first, &train.meshes, args.points, args.seed)?;
             let figure_pairs: Vec<_> = (0..shown)
-                .map(|i| (&first.meshes[i], &train.meshes[nearest[i].0]))
+                .map(|i| (&first[i], &train.meshes[nearest[i].0]))
                 .collect();
             hc_geom::io::write_png(
                 dir.join("nearest_training.png"),
@@ -233,7 +304,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
                 .enumerate()
                 .map(|(i, (j, d))| {
                     serde_json::json!({
-                        "generated": first.names[i],
+                        "generated": first_names[i],
                         "nearest_training": train.names[*j],
                         "chamfer_m2": d,
                     })

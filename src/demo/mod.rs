@@ -28,6 +28,7 @@ use crate::cli::synth::{SynthArgs, write_dataset};
 use crate::pipeline::baseline::pca_maps;
 use crate::pipeline::dataset::Shard;
 use crate::pipeline::eval::metrics_json;
+use crate::pipeline::heads::HeadTemplate;
 use crate::pipeline::register::{DatasetSummary, RegisterOptions, StageMasks, register_dataset};
 
 /// Settings presets: `fast` runs in minutes on 2 CPU cores; `paper` uses the paper's
@@ -291,7 +292,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     // Detailed heads on random identities: the GAN's maps, the PCA baseline's maps, and
     // the bare (pre-smoothed) templates of the same identities; then Table 1 against a
     // held-out synthetic set that nothing above has seen.
-    let template = heads::HeadTemplate::new(&settings, &cpu)?;
+    let template = HeadTemplate::procedural(settings.coarse_head, settings.subdivision, &cpu)?;
     let ours = template.apply(
         &maps,
         c,

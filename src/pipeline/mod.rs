@@ -3,5 +3,6 @@
 pub mod baseline;
 pub mod dataset;
 pub mod eval;
+pub mod heads;
 pub mod register;
 pub mod sample;

@@ -1,0 +1,112 @@
+//! Detailed heads from many maps on random identities of one head template: the step that
+//! turns a GAN run's (or a baseline's) maps into meshes for evaluation and reports.
+
+use std::path::Path;
+
+use anyhow::Context;
+use burn::tensor::Device;
+use hc_geom::TriMesh;
+use hc_geom::subdiv::SubdivisionParams;
+use hc_geom::uv::UvMap;
+use hc_optim::detail::{DenseTemplate, DetailConfig};
+
+use super::baseline::identity_seed;
+use super::sample::{
+    LoadedHead, PreviewOptions, TemplateSpec, coarse_vertices, load_head, map_scale, sample_params,
+    write_sample,
+};
+
+/// Detailed heads (`[count]`) and their pre-smoothed templates (the template-only
+/// baseline on the same identities).
+pub struct Heads {
+    pub detailed: Vec<TriMesh>,
+    pub templates: Vec<TriMesh>,
+}
+
+/// A head template ready to take maps: the loaded head, its dense template, the detail
+/// configuration.
+pub struct HeadTemplate {
+    head: LoadedHead,
+    dense: DenseTemplate,
+    config: DetailConfig,
+}
+
+impl HeadTemplate {
+    /// The procedural head (`coarse`: its 1,094-vertex version) subdivided by
+    /// `subdivision`, with the official post-processing otherwise.
+    pub fn procedural(
+        coarse: bool,
+        subdivision: SubdivisionParams,
+        device: &Device,
+    ) -> anyhow::Result<Self> {
+        let spec = TemplateSpec {
+            coarse,
+            ..TemplateSpec::default()
+        };
+        let head = load_head(&spec, device)?;
+        let config = DetailConfig {
+            subdivision,
+            ..DetailConfig::default()
+        };
+        let dense = DenseTemplate::build(
+            &head.mesh,
+            &head.layout,
+            &head.regions,
+            &config.subdivision,
+            config.working_scale,
+        )
+        .with_context(|| format!("the dense template of the {}", head.description))?;
+        Ok(HeadTemplate {
+            head,
+            dense,
+            config,
+        })
+    }
+
+    /// `maps` (`[count][C·R·R]`, raw units: 6-channel training samples in working units)
+    /// applied to identities `identity_seed(seed, i)`, written to `out/sample-NNNNN/`.
+    pub fn apply(
+        &self,
+        maps: &[Vec<f64>],
+        channels: usize,
+        resolution: usize,
+        seed: u64,
+        out: &Path,
+        device: &Device,
+    ) -> anyhow::Result<Heads> {
+        let preview = PreviewOptions {
+            views: 4,
+            size: 256,
+        };
+        let mut heads = Heads {
+            detailed: Vec::new(),
+            templates: Vec::new(),
+        };
+        for (i, m) in maps.iter().enumerate() {
+            let map = UvMap::new(
+                channels,
+                resolution,
+                resolution,
+                m.iter().map(|&v| v as f32).collect(),
+            )?;
+            let params = sample_params(&self.head, None, false, true, identity_seed(seed, i))?;
+            let coarse = coarse_vertices(&self.head, &params, device)?;
+            let scale = map_scale(&map, None, self.config.working_scale);
+            let dest = out.join(format!("sample-{i:05}"));
+            let (head, _) = write_sample(
+                &dest,
+                &self.dense,
+                &coarse,
+                &map,
+                scale,
+                &self.config,
+                Some(&params),
+                &preview,
+            )
+            .with_context(|| format!("writing {}", dest.display()))?;
+            heads.detailed.push(head.mesh(head.detailed.clone())?);
+            heads.templates.push(head.mesh(head.neutral.clone())?);
+        }
+        Ok(heads)
+    }
+}
