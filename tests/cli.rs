@@ -1,18 +1,14 @@
 //! End-to-end tests of the `headcraft` binary: good input works, bad input exits non-zero
 //! with a one-line reason naming the file, and nothing panics (exit code 101).
 
+mod common;
+use common::headcraft;
+
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
 use hc_geom::io::{PlyEncoding, write_obj, write_ply};
 use hc_geom::mesh::primitives::icosphere;
-
-fn headcraft(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_headcraft"))
-        .args(args)
-        .output()
-        .expect("the headcraft binary runs")
-}
 
 fn assert_clean_failure(out: &Output, names: &Path) {
     let stderr = String::from_utf8_lossy(&out.stderr);

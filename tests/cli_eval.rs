@@ -2,36 +2,16 @@
 //! NPHM layout) compared into tables, JSON and figures; baselines written; bad input
 //! failing cleanly with one line, a non-zero exit and no output left behind.
 
+mod common;
+use common::{assert_clean_failure, headcraft, s};
+
 use std::path::Path;
-use std::process::{Command, Output};
 
 use glam::Vec3;
 use hc_geom::io::{PlyEncoding, write_obj, write_ply};
 use hc_geom::mesh::primitives::icosphere;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
-
-fn headcraft(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_headcraft"))
-        .args(args)
-        .output()
-        .expect("the headcraft binary runs")
-}
-
-fn assert_clean_failure(out: &Output, must_name: &str) {
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success(), "must fail: {stderr}");
-    assert_ne!(out.status.code(), Some(101), "panicked: {stderr}");
-    assert_eq!(
-        stderr.trim().lines().count(),
-        1,
-        "one-line reason expected: {stderr}"
-    );
-    assert!(
-        stderr.contains(must_name),
-        "message must name {must_name}: {stderr}"
-    );
-}
 
 /// `n` ellipsoids (semi-axes in `[lo, hi]`) as OBJ files in `dir`.
 fn write_ellipsoids(dir: &Path, n: usize, lo: f32, hi: f32, seed: u64) {
@@ -50,10 +30,6 @@ fn write_ellipsoids(dir: &Path, n: usize, lo: f32, hi: f32, seed: u64) {
         )
         .unwrap();
     }
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 #[test]

@@ -2,30 +2,10 @@
 //! generated dataset, and bad input (missing folder, wrong map sizes) exiting non-zero with a
 //! one-line reason that names the file.
 
+mod common;
+use common::{assert_clean_failure, headcraft, s};
+
 use std::path::Path;
-use std::process::{Command, Output};
-
-fn headcraft(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_headcraft"))
-        .args(args)
-        .output()
-        .expect("the headcraft binary runs")
-}
-
-fn assert_clean_failure(out: &Output, names: &str) {
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success(), "must fail: {stderr}");
-    assert_ne!(out.status.code(), Some(101), "panicked: {stderr}");
-    assert_eq!(
-        stderr.trim().lines().count(),
-        1,
-        "one-line reason expected: {stderr}"
-    );
-    assert!(
-        stderr.contains(names),
-        "message must name {names}: {stderr}"
-    );
-}
 
 /// `n` one-channel `res`² maps of a smooth bump, as `.npy` files in `dir`.
 fn write_maps(dir: &Path, n: usize, res: usize) {
@@ -38,10 +18,6 @@ fn write_maps(dir: &Path, n: usize, res: usize) {
         });
         hc_geom::io::write_npy(dir.join(format!("m{i:03}.npy")), &a).unwrap();
     }
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 #[test]

@@ -2,18 +2,14 @@
 //! map route (complete and masked targets) and the points route on the coarse procedural
 //! head, and bad input exiting non-zero with a one-line reason that names the file.
 
+mod common;
+use common::{assert_clean_failure, headcraft, s};
+
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
 use glam::Vec3;
 use hc_optim::head::procedural::{ProceduralConfig, ProceduralHead};
-
-fn headcraft(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_headcraft"))
-        .args(args)
-        .output()
-        .expect("the headcraft binary runs")
-}
 
 fn ok(out: &Output) -> serde_json::Value {
     assert!(
@@ -22,25 +18,6 @@ fn ok(out: &Output) -> serde_json::Value {
         String::from_utf8_lossy(&out.stderr)
     );
     serde_json::from_slice(&out.stdout).unwrap()
-}
-
-fn assert_clean_failure(out: &Output, names: &str) {
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success(), "must fail: {stderr}");
-    assert_ne!(out.status.code(), Some(101), "panicked: {stderr}");
-    assert_eq!(
-        stderr.trim().lines().count(),
-        1,
-        "one-line reason expected: {stderr}"
-    );
-    assert!(
-        stderr.contains(names),
-        "message must name {names}: {stderr}"
-    );
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 /// `n` six-channel 8² maps of smooth bumps (metre-sized offsets, a few mm).

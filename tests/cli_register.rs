@@ -3,20 +3,15 @@
 //! folded faces), a corrupt scan fails alone, finished scans are skipped on `--resume`,
 //! and shards split the dataset.
 
+mod common;
+use common::headcraft;
+
 use std::path::Path;
-use std::process::{Command, Output};
 
 use hc_geom::TriMesh;
 use hc_geom::io::{PlyEncoding, write_ply};
 use hc_geom::mesh::VertexRegions;
 use hc_geom::mesh::primitives::icosphere;
-
-fn headcraft(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_headcraft"))
-        .args(args)
-        .output()
-        .expect("the headcraft binary runs")
-}
 
 /// A 0.1 m sphere with a 15 mm cap bulge, on a rotated icosphere (another tessellation
 /// than the template's).

@@ -1,8 +1,11 @@
 //! End-to-end tests of `headcraft sample` and `headcraft animate`: a tiny generator run,
 //! a hair map baked on the procedural head, and bad input exiting with a one-line reason.
 
+mod common;
+use common::{headcraft, s};
+
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
 use glam::Vec3;
 use hc_geom::mesh::per_vertex_normals;
@@ -11,13 +14,6 @@ use hc_geom::uv::{BakeOptions, UvLayout, bake_vertex_values, to_training_sample,
 use hc_optim::detail::DenseTemplate;
 use hc_optim::head::{ProceduralConfig, ProceduralHead};
 use hc_optim::synth::displacement::{DetailSpec, HairStyle, displacement_heights};
-
-fn headcraft(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_headcraft"))
-        .args(args)
-        .output()
-        .expect("the headcraft binary runs")
-}
 
 fn ok(out: &Output) -> serde_json::Value {
     let stderr = String::from_utf8_lossy(&out.stderr);
@@ -31,10 +27,6 @@ fn assert_clean_failure(out: &Output, names: &str) {
     assert_ne!(out.status.code(), Some(101), "panicked: {stderr}");
     assert_eq!(stderr.trim().lines().count(), 1, "one line: {stderr}");
     assert!(stderr.contains(names), "must name {names}: {stderr}");
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 /// A `[6, 64, 64]` training sample (working units) of a long-hair displacement on the

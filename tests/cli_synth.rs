@@ -2,30 +2,11 @@
 //! layout, a fit on one of its scans, and bad input (missing scan, corrupt PLY, bad
 //! arguments) failing cleanly with one line, a non-zero exit and no output left behind.
 
+mod common;
+use common::{assert_clean_failure, headcraft};
+
 use std::path::Path;
-use std::process::{Command, Output};
-
-fn headcraft(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_headcraft"))
-        .args(args)
-        .output()
-        .expect("the headcraft binary runs")
-}
-
-fn assert_clean_failure(out: &Output, must_name: &str) {
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success(), "must fail: {stderr}");
-    assert_ne!(out.status.code(), Some(101), "panicked: {stderr}");
-    assert_eq!(
-        stderr.trim().lines().count(),
-        1,
-        "one-line reason expected: {stderr}"
-    );
-    assert!(
-        stderr.contains(must_name),
-        "message must name {must_name}: {stderr}"
-    );
-}
+use std::process::Output;
 
 fn synth_tiny(out: &Path) -> Output {
     headcraft(&[

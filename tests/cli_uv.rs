@@ -2,19 +2,15 @@
 //! icosphere with a two-island seam layout), previews, and bad input (non-zero exit, a
 //! one-line reason naming the file, no output file, no panic).
 
+mod common;
+use common::headcraft;
+
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
 use hc_geom::io::{PlyEncoding, read_npy_f32, read_png, write_obj, write_ply};
 use hc_geom::mesh::primitives::{hemisphere_uvs, icosphere};
 use hc_geom::uv::{UvMap, write_map_npy};
-
-fn headcraft(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_headcraft"))
-        .args(args)
-        .output()
-        .expect("the headcraft binary runs")
-}
 
 fn ok(out: &Output) {
     assert!(

@@ -19,8 +19,9 @@ use serde::Serialize;
 use super::Report;
 use crate::pipeline::sample::{
     HeadReport, LoadedHead, Nearest, PreviewOptions, TemplateSpec, coarse_vertices, load_head,
-    map_scale, sample_params, staging_dir, write_animation_previews, write_sample,
+    map_scale, sample_params, write_animation_previews, write_sample,
 };
+use crate::pipeline::staging_dir;
 
 /// Template, post-processing and preview flags shared by `sample` and `animate`.
 #[derive(Debug, Args)]

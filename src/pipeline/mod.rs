@@ -6,3 +6,24 @@ pub mod eval;
 pub mod heads;
 pub mod register;
 pub mod sample;
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+
+/// A fresh hidden sibling folder `.NAME.partial-PID` to stage the folder `dest` in: write
+/// everything there, then rename it onto `dest`, so a folder that exists is complete.
+pub fn staging_dir(dest: &Path) -> anyhow::Result<PathBuf> {
+    let parent = dest.parent().context("output folder has no parent")?;
+    std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+    let name = dest
+        .file_name()
+        .context("output folder has no name")?
+        .to_string_lossy();
+    let staging = parent.join(format!(".{name}.partial-{}", std::process::id()));
+    if staging.exists() {
+        std::fs::remove_dir_all(&staging)?;
+    }
+    std::fs::create_dir(&staging).with_context(|| format!("creating {}", staging.display()))?;
+    Ok(staging)
+}

@@ -29,6 +29,7 @@ use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 
 use super::dataset::{ScanEntry, Shard, discover_scans};
+use super::staging_dir;
 use crate::report::{Series, line_plot_png};
 
 /// Which vertices each stage may move.
@@ -479,22 +480,6 @@ pub fn write_loss_log(
         .collect();
     line_plot_png(dir.join("loss.png"), &series, 640, 360, true)?;
     Ok(())
-}
-
-/// A fresh hidden folder beside `dest` to stage its outputs in.
-fn staging_dir(dest: &Path) -> anyhow::Result<PathBuf> {
-    let parent = dest.parent().context("output folder has no parent")?;
-    std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
-    let name = dest
-        .file_name()
-        .context("output folder has no name")?
-        .to_string_lossy();
-    let staging = parent.join(format!(".{name}.partial-{}", std::process::id()));
-    if staging.exists() {
-        std::fs::remove_dir_all(&staging)?;
-    }
-    std::fs::create_dir(&staging).with_context(|| format!("creating {}", staging.display()))?;
-    Ok(staging)
 }
 
 /// The whole run's summary (`summary.json`, or `summary-k-of-n.json` for a shard).

@@ -5,6 +5,7 @@
 //! paths relative to the run), else the built-in procedural head. Only the procedural
 //! head has a parametric model, so random identities and animation need it.
 
+use super::staging_dir;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
@@ -274,22 +275,6 @@ pub fn write_sample(
         files,
     };
     Ok((head, report))
-}
-
-/// A hidden sibling folder `.NAME.partial-PID` to stage `dest` in.
-pub fn staging_dir(dest: &Path) -> anyhow::Result<PathBuf> {
-    let parent = dest.parent().context("output folder has no parent")?;
-    std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
-    let name = dest
-        .file_name()
-        .context("output folder has no name")?
-        .to_string_lossy();
-    let staging = parent.join(format!(".{name}.partial-{}", std::process::id()));
-    if staging.exists() {
-        std::fs::remove_dir_all(&staging)?;
-    }
-    std::fs::create_dir(&staging).with_context(|| format!("creating {}", staging.display()))?;
-    Ok(staging)
 }
 
 /// Coarse vertices for `params` on the head's model (the template itself when there is no
