@@ -9,7 +9,7 @@ mod regions;
 mod topology;
 mod trimesh;
 
-pub use normals::{face_areas, face_normals, per_vertex_normals};
+pub use normals::{face_areas, face_normals, per_vertex_normals, per_vertex_normals_of};
 pub use regions::VertexRegions;
 pub use topology::{
     Topology, boundary_loops, edge_faces, is_edge_manifold, is_vertex_manifold, unique_edges,

@@ -33,9 +33,15 @@ pub fn face_areas(mesh: &TriMesh) -> Vec<f32> {
 /// weights each face by its area (PyTorch3D's `verts_normals`, libigl's
 /// `PER_VERTEX_NORMALS_WEIGHTING_TYPE_AREA`). Isolated vertices get a zero normal.
 pub fn per_vertex_normals(mesh: &TriMesh) -> Vec<Vec3> {
-    let p = mesh.positions();
+    per_vertex_normals_of(mesh.positions(), mesh.faces())
+}
+
+/// [`per_vertex_normals`] of `positions` (`[V]`) over `faces` (`[F][3]`, indices `< V`,
+/// e.g. a validated mesh's faces with new positions): no mesh is built, for loops that move
+/// the vertices every iteration.
+pub fn per_vertex_normals_of(p: &[Vec3], faces: &[[u32; 3]]) -> Vec<Vec3> {
     let mut acc = vec![Vec3::ZERO; p.len()];
-    for &[a, b, c] in mesh.faces() {
+    for &[a, b, c] in faces {
         let (pa, pb, pc) = (p[a as usize], p[b as usize], p[c as usize]);
         let n = (pb - pa).cross(pc - pa);
         acc[a as usize] += n;

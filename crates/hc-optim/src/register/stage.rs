@@ -15,7 +15,7 @@ use hc_geom::GeomError;
 use hc_geom::TriMesh;
 use hc_geom::diff::{FaceIndices, UniformLaplacian};
 use hc_geom::loss::{Reduction, edge_loss_headcraft, laplacian_loss_headcraft};
-use hc_geom::mesh::per_vertex_normals;
+use hc_geom::mesh::per_vertex_normals_of;
 use hc_geom::tensor::{floats_to_tensor, points_to_tensor, tensor_to_f64, tensor_to_points};
 use serde::{Deserialize, Serialize};
 
@@ -160,7 +160,7 @@ impl<'a> StageFitter<'a> {
         // cheaper on the CPU than as a scatter-add graph.
         let points = tensor_to_points(moving.clone().detach())?;
         let normals = points_to_tensor(
-            &per_vertex_normals(&self.template.with_positions(points.clone())?),
+            &per_vertex_normals_of(&points, self.template.faces()),
             &moving.device(),
             moving.dtype(),
         );
