@@ -5,9 +5,12 @@
 //!
 //! `invert_step`: synthesis forward, masked MSE, backward to the latent, Adam, loss read back
 //! (as the reference's `loss.item()`). Compare with the PyTorch reference on the same machine.
+//! `invert_step_fused`: the same with the modulated convolutions in the grouped
+//! (`ModconvForm::Fused`) form instead of the default, for the ratio between the two.
 
 use burn::module::Module;
 use criterion::{Criterion, criterion_group, criterion_main};
+use hc_gan::layers::modconv::ModconvForm;
 use hc_gan::rng::{normal_tensor, tensor_from_f64};
 use hc_gan::{Generator, GeneratorConfig, NoiseMode};
 use hc_invert::{LatentSpace, MapLoss, MapTarget, ProjectConfig, Projector, Schedule};
@@ -15,10 +18,28 @@ use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
 fn bench(c: &mut Criterion) {
+    let mut group = c.benchmark_group("invert");
+    group.sample_size(20);
+    for (id, form) in [
+        ("invert_step", ModconvForm::default()),
+        ("invert_step_fused", ModconvForm::Fused),
+    ] {
+        let mut p = projector(form);
+        for _ in 0..5 {
+            p.step().unwrap();
+        }
+        group.bench_function(id, |b| b.iter(|| p.step().unwrap()));
+    }
+    group.finish();
+}
+
+/// The benchmark projector over a generator whose modulated convolutions use `form`.
+fn projector(form: ModconvForm) -> Projector {
     let device = hc_geom::backend::cpu_autodiff();
-    let g = Generator::new(&GeneratorConfig::benchmark(), 0, &device)
+    let mut g = Generator::new(&GeneratorConfig::benchmark(), 0, &device)
         .unwrap()
         .no_grad();
+    g.synthesis = g.synthesis.with_modconv(form);
     let mut rng = StdRng::seed_from_u64(1);
     let z = normal_tensor(&mut rng, [1, 256], &device);
     let target = g.synthesis.forward(
@@ -40,20 +61,13 @@ fn bench(c: &mut Criterion) {
         w_avg_samples: 10_000,
         ..ProjectConfig::default()
     };
-    let mut p = Projector::new(
+    Projector::new(
         &g,
         MapTarget::new(target.detach(), Some(mask)).unwrap(),
         &config,
         &device,
     )
-    .unwrap();
-    for _ in 0..5 {
-        p.step().unwrap();
-    }
-    let mut group = c.benchmark_group("invert");
-    group.sample_size(20);
-    group.bench_function("invert_step", |b| b.iter(|| p.step().unwrap()));
-    group.finish();
+    .unwrap()
 }
 
 criterion_group!(benches, bench);

@@ -8,10 +8,14 @@
 //! - `sg2_g_step_pl`: `sg2_g_step` plus the exact path-length penalty (batch 4) through the
 //!   hand-written `J_wᵀ y` (not in the PyTorch reference bench).
 //!
+//! - `sg2_g_step_fused`: `sg2_g_step` with the modulated convolutions in the grouped
+//!   (`ModconvForm::Fused`) form instead of the default, for the ratio between the two.
+//!
 //! Compare with the PyTorch CPU reference run on the same machine (`stylegan2_bench.py`).
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use hc_gan::GeneratorConfig;
+use hc_gan::layers::modconv::ModconvForm;
 use hc_gan::rng::normal_tensor;
 use hc_gan::train::{TrainConfig, Trainer};
 use rand::SeedableRng;
@@ -36,6 +40,8 @@ fn bench(c: &mut Criterion) {
     group.bench_function("sg2_d_step_r1", |b| {
         b.iter(|| t.d_step(reals.clone(), true).unwrap())
     });
+    t.g.synthesis = t.g.synthesis.clone().with_modconv(ModconvForm::Fused);
+    group.bench_function("sg2_g_step_fused", |b| b.iter(|| t.g_step(false).unwrap()));
     group.finish();
 }
 

@@ -11,7 +11,7 @@ use crate::config::{GeneratorConfig, channels_at};
 use crate::layers::act::lrelu_slope_mask;
 use crate::layers::act::{LRELU_GAIN, bias_act};
 use crate::layers::fir::{upsample2d, upsample2d_adjoint};
-use crate::layers::modconv::modulated_conv2d;
+use crate::layers::modconv::{ModconvForm, modulated_conv2d};
 use crate::layers::modconv_vjp::modulated_conv2d_vjp;
 use crate::layers::noise::random_noise;
 use crate::layers::{EqualizedLinear, NoiseMode};
@@ -34,6 +34,9 @@ pub struct SynthesisLayer {
     pub resolution: usize,
     /// Activation clamp (`+∞`: none).
     pub clamp: f64,
+    /// How the modulated convolution is evaluated ([`SynthesisNetwork::with_modconv`]).
+    #[module(skip)]
+    pub modconv: ModconvForm,
 }
 
 impl SynthesisLayer {
@@ -63,6 +66,7 @@ impl SynthesisLayer {
             up,
             resolution,
             clamp: clamp.unwrap_or(f64::INFINITY),
+            modconv: ModconvForm::default(),
         }
     }
 
@@ -86,7 +90,14 @@ impl SynthesisLayer {
         rng: &mut StdRng,
     ) -> (Tensor<4>, LayerTape) {
         let styles = self.affine.forward(w);
-        let mut y = modulated_conv2d(x.clone(), self.weight.val(), styles.clone(), true, self.up);
+        let mut y = modulated_conv2d(
+            x.clone(),
+            self.weight.val(),
+            styles.clone(),
+            true,
+            self.up,
+            self.modconv,
+        );
         let [b, _, _, _] = y.dims();
         let r = self.resolution;
         let strength = self.noise_strength.val().reshape([1, 1, 1, 1]);
@@ -152,6 +163,9 @@ pub struct ToRgbLayer {
     /// `1 / √in`, applied to the styles.
     pub weight_gain: f64,
     pub clamp: f64,
+    /// How the modulated convolution is evaluated ([`SynthesisNetwork::with_modconv`]).
+    #[module(skip)]
+    pub modconv: ModconvForm,
 }
 
 impl ToRgbLayer {
@@ -169,6 +183,7 @@ impl ToRgbLayer {
             bias: Param::from_tensor(tensor_from_f64(vec![0.0; out_ch], [out_ch], device)),
             weight_gain: 1.0 / (in_ch as f64).sqrt(),
             clamp: clamp.unwrap_or(f64::INFINITY),
+            modconv: ModconvForm::default(),
         }
     }
 
@@ -180,7 +195,14 @@ impl ToRgbLayer {
     /// [`Self::forward`] and what [`Self::ws_vjp`] needs.
     pub fn forward_with_tape(&self, x: Tensor<4>, w: Tensor<2>) -> (Tensor<4>, LayerTape) {
         let styles = self.affine.forward(w) * self.weight_gain;
-        let y = modulated_conv2d(x.clone(), self.weight.val(), styles.clone(), false, false);
+        let y = modulated_conv2d(
+            x.clone(),
+            self.weight.val(),
+            styles.clone(),
+            false,
+            false,
+            self.modconv,
+        );
         let c = self.bias.val().dims()[0];
         let pre = y + self.bias.val().reshape([1, c, 1, 1]);
         let out = bias_act(pre.clone(), None, false, 1.0, Some(self.clamp));
@@ -354,6 +376,20 @@ impl SynthesisNetwork {
             num_ws: config.num_ws(),
             w_dim: config.w_dim,
         }
+    }
+
+    /// The same network with every modulated convolution evaluated in `form` (the function
+    /// is unchanged; stylegan2-ada-pytorch's `fused_modconv`). New networks use
+    /// [`ModconvForm::default`].
+    pub fn with_modconv(mut self, form: ModconvForm) -> Self {
+        for blk in &mut self.blocks {
+            if let Some(c0) = &mut blk.conv0 {
+                c0.modconv = form;
+            }
+            blk.conv1.modconv = form;
+            blk.torgb.modconv = form;
+        }
+        self
     }
 
     /// `ws`: `[B, num_ws, w_dim]` → `[B, C, R, R]`.

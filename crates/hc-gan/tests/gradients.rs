@@ -8,7 +8,7 @@ use hc_gan::layers::EqualizedLinear;
 use hc_gan::layers::NoiseMode;
 use hc_gan::layers::fir::{blur, blur_input_vjp, downsample2d, upsample2d, upsample2d_adjoint};
 use hc_gan::layers::mbstd::{minibatch_stddev, minibatch_stddev_input_vjp};
-use hc_gan::layers::modconv::modulated_conv2d;
+use hc_gan::layers::modconv::{ModconvForm, modulated_conv2d};
 use hc_gan::layers::modconv_vjp::modulated_conv2d_vjp;
 use hc_gan::pl::{path_jacobian_transpose, path_length_penalty};
 use hc_gan::r1::r1_penalty;
@@ -51,47 +51,105 @@ fn opts() -> GradCheckOptions {
 /// gradients are right and 1e-5 keeps both error sources ≥ 8× below the 1e-6 tolerance.
 const MODCONV_EPS: f64 = 1e-5;
 
-#[test]
-fn modulated_conv_with_demodulation_gradients() {
+/// Gradients of both forms w.r.t. input, weight and styles, with and without upsampling
+/// and demodulation, on random shapes and values. Components below 1e-3 of the gradient's
+/// largest are compared in absolute terms at that scale (`scale_floor`): finite-difference
+/// rounding (~1e-11·|f|) is the same for every coordinate, so a near-zero component cannot
+/// be checked to 1e-6 relative.
+fn check_modconv_gradients(seed: u64, shape: [usize; 4], o: usize, form: ModconvForm) {
     let d = dev();
     let opts = || GradCheckOptions {
         eps: MODCONV_EPS,
+        scale_floor: 1e-3,
         ..GradCheckOptions::default()
     };
-    let x = randn(1, [2, 3, 5, 5], &d);
-    let w = randn(2, [4, 3, 3, 3], &d);
-    let s = randn(3, [2, 3], &d) + 1.0;
+    let [b, i, _, _] = shape;
+    let x = randn(seed, shape, &d);
+    let w = randn(seed + 1, [o, i, 3, 3], &d);
+    let s = randn(seed + 2, [b, i], &d) + 1.0;
     for up in [false, true] {
         for demod in [true, false] {
+            let mc = move |x, w, s| modulated_conv2d(x, w, s, demod, up, form);
             let (w1, s1) = (w.clone(), s.clone());
-            let r = check_gradient(
-                |x| project(modulated_conv2d(x, w1.clone(), s1.clone(), demod, up), 7),
-                &x,
-                &opts(),
-            )
-            .unwrap();
+            let r =
+                check_gradient(|x| project(mc(x, w1.clone(), s1.clone()), 7), &x, &opts()).unwrap();
             r.within(TOL).unwrap();
             let (x1, s1) = (x.clone(), s.clone());
-            let r = check_gradient(
-                |w| project(modulated_conv2d(x1.clone(), w, s1.clone(), demod, up), 7),
-                &w,
-                &opts(),
-            )
-            .unwrap();
+            let r =
+                check_gradient(|w| project(mc(x1.clone(), w, s1.clone()), 7), &w, &opts()).unwrap();
             r.within(TOL).unwrap();
             let (x1, w1) = (x.clone(), w.clone());
-            let r = check_gradient(
-                |s| project(modulated_conv2d(x1.clone(), w1.clone(), s, demod, up), 7),
-                &s,
-                &opts(),
-            )
-            .unwrap();
+            let r =
+                check_gradient(|s| project(mc(x1.clone(), w1.clone(), s), 7), &s, &opts()).unwrap();
             r.within(TOL).unwrap();
         }
     }
+}
+
+#[test]
+fn modulated_conv_with_demodulation_gradients() {
+    for form in [ModconvForm::Fused, ModconvForm::Unfused] {
+        check_modconv_gradients(1, [2, 3, 5, 5], 4, form);
+    }
     // Shapes: same-size and 2× upsampling.
-    let y = modulated_conv2d(x.clone(), w.clone(), s.clone(), true, true);
+    let d = dev();
+    let x = randn(1, [2, 3, 5, 5], &d);
+    let w = randn(2, [4, 3, 3, 3], &d);
+    let s = randn(3, [2, 3], &d) + 1.0;
+    let y = modulated_conv2d(x, w, s, true, true, ModconvForm::Unfused);
     assert_eq!(y.dims(), [2, 4, 10, 10]);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(4))]
+    #[test]
+    /// `i ≥ 2`: with one input channel, demodulation makes the output independent of the
+    /// style (`∂y/∂s = 0` exactly) and both estimates are pure rounding.
+    fn unfused_modulated_conv_gradients(
+        seed in 0u64..1000, b in 1usize..3, i in 2usize..5, o in 1usize..4, h in 3usize..6
+    ) {
+        check_modconv_gradients(seed, [b, i, h, h + 1], o, ModconvForm::Unfused);
+    }
+
+    /// The two forms are one function: values and all three gradients agree in f64.
+    #[test]
+    fn fused_and_unfused_modulated_conv_agree(
+        seed in 0u64..1000, b in 1usize..4, i in 1usize..5, o in 1usize..5, k in prop_oneof![Just(1usize), Just(3)]
+    ) {
+        let d = dev();
+        let x = randn(seed, [b, i, 6, 5], &d);
+        let w = randn(seed + 1, [o, i, k, k], &d);
+        let s = randn(seed + 2, [b, i], &d) + 1.0;
+        for (up, demod) in [(false, true), (true, true), (false, false), (true, false)] {
+            if up && k == 1 {
+                continue;
+            }
+            let run = |form| {
+                let (xg, wg, sg) = (
+                    x.clone().require_grad(),
+                    w.clone().require_grad(),
+                    s.clone().require_grad(),
+                );
+                let y = modulated_conv2d(xg.clone(), wg.clone(), sg.clone(), demod, up, form);
+                let r = randn(seed + 3, y.dims(), &d);
+                let grads = (y.clone() * r).sum().backward();
+                [
+                    to_f64_vec(y).unwrap(),
+                    to_f64_vec(xg.grad(&grads).unwrap()).unwrap(),
+                    to_f64_vec(wg.grad(&grads).unwrap()).unwrap(),
+                    to_f64_vec(sg.grad(&grads).unwrap()).unwrap(),
+                ]
+            };
+            let (a, u) = (run(ModconvForm::Fused), run(ModconvForm::Unfused));
+            for (what, (p, q)) in ["y", "dx", "dw", "ds"].iter().zip(a.iter().zip(&u)) {
+                prop_assert_eq!(p.len(), q.len());
+                let scale = p.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+                for (p, q) in p.iter().zip(q) {
+                    prop_assert!((p - q).abs() < 1e-12 * scale, "{} up {} demod {}: {} vs {}", what, up, demod, p, q);
+                }
+            }
+        }
+    }
 }
 
 #[test]
@@ -102,11 +160,13 @@ fn demodulation_normalises_output_channels() {
     let x = randn(4, [2, 3, 6, 6], &d);
     let w = randn(5, [4, 3, 3, 3], &d);
     let s = randn(6, [2, 3], &d);
-    let a = modulated_conv2d(x.clone(), w.clone(), s.clone(), true, false);
-    let b = modulated_conv2d(x, w, s * 3.5, true, false);
-    let (a, b) = (to_f64_vec(a).unwrap(), to_f64_vec(b).unwrap());
-    for (p, q) in a.iter().zip(&b) {
-        assert!((p - q).abs() < 1e-9 * (1.0 + p.abs()), "{p} vs {q}");
+    for form in [ModconvForm::Fused, ModconvForm::Unfused] {
+        let a = modulated_conv2d(x.clone(), w.clone(), s.clone(), true, false, form);
+        let b = modulated_conv2d(x.clone(), w.clone(), s.clone() * 3.5, true, false, form);
+        let (a, b) = (to_f64_vec(a).unwrap(), to_f64_vec(b).unwrap());
+        for (p, q) in a.iter().zip(&b) {
+            assert!((p - q).abs() < 1e-9 * (1.0 + p.abs()), "{p} vs {q}");
+        }
     }
 }
 
@@ -161,7 +221,14 @@ fn hand_written_modulated_conv_vjp_equals_autodiff() {
                 continue;
             }
             let (xg, sg) = (x.clone().require_grad(), s.clone().require_grad());
-            let y = modulated_conv2d(xg.clone(), w.clone(), sg.clone(), demod, up);
+            let y = modulated_conv2d(
+                xg.clone(),
+                w.clone(),
+                sg.clone(),
+                demod,
+                up,
+                ModconvForm::Fused,
+            );
             let r = randn(33, y.dims(), &d);
             let grads = (y * r.clone()).sum().backward();
             let (dx, ds) = modulated_conv2d_vjp(&x, &w, &s, demod, up, r);

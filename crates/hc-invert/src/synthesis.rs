@@ -39,7 +39,7 @@ pub fn const_noise_maps(net: &SynthesisNetwork) -> Vec<Tensor<4>> {
 
 fn layer_forward(l: &SynthesisLayer, x: Tensor<4>, w: Tensor<2>, noise: Tensor<4>) -> Tensor<4> {
     let styles = l.affine.forward(w);
-    let y = modulated_conv2d(x, l.weight.val(), styles, true, l.up);
+    let y = modulated_conv2d(x, l.weight.val(), styles, true, l.up, l.modconv);
     let y = y + noise * l.noise_strength.val().reshape([1, 1, 1, 1]);
     let c = l.bias.val().dims()[0];
     let pre = y + l.bias.val().reshape([1, c, 1, 1]);
