@@ -73,7 +73,7 @@ fn invert_a_map_and_a_point_cloud_with_a_tiny_run() {
         "--run",
         s(&run),
         "--count",
-        "1",
+        "2",
         "--out",
         s(&gen_dir),
         "--json",
@@ -116,6 +116,7 @@ fn invert_a_map_and_a_point_cloud_with_a_tiny_run() {
     );
     assert!(all.is_finite() && mean.is_finite());
     assert_eq!(sum["error_observed"].as_f64().unwrap(), all);
+    assert_eq!(sum["noise_optimized"], true);
     for f in [
         "map.npy",
         "latent.npy",
@@ -135,6 +136,7 @@ fn invert_a_map_and_a_point_cloud_with_a_tiny_run() {
     assert_eq!(uv.shape(), &[3, 8, 16]);
     let loss = std::fs::read_to_string(out_full.join("loss.csv")).unwrap();
     assert_eq!(loss.lines().count(), 41);
+    assert!(loss.starts_with("step,total,data,noise,learning_rate\n"));
     let mesh = hc_geom::io::read_mesh(out_full.join("mesh.obj")).unwrap();
     assert_eq!(mesh.num_vertices(), head.template.mesh.num_vertices());
 
@@ -198,9 +200,13 @@ fn invert_a_map_and_a_point_cloud_with_a_tiny_run() {
         s(&out_pts),
         "--prior",
         "1e-8",
+        "--optimize-noise",
     ];
     args.extend(common);
     let sum = ok(&headcraft(&args));
+    assert_eq!(sum["noise_optimized"], true);
+    let loss = std::fs::read_to_string(out_pts.join("loss.csv")).unwrap();
+    assert!(loss.starts_with("step,total,data,prior,noise,learning_rate\n"));
     let (after, before) = (
         sum["error_observed"].as_f64().unwrap(),
         sum["error_observed_start"].as_f64().unwrap(),
@@ -220,7 +226,79 @@ fn invert_a_map_and_a_point_cloud_with_a_tiny_run() {
     let map = hc_geom::io::read_npy_f32(out_pts.join("map.npy")).unwrap();
     assert_eq!(map.shape(), &[6, 8, 8]);
 
+    // Region transfer: the right half of the UV square (the second three channels of the
+    // training layout) from a second head, the rest from the source.
+    let region = tmp.join("region.npy");
+    let m = ndarray::ArrayD::from_shape_fn(vec![8, 16], |ix| (ix[1] >= 8) as u8 as f32);
+    hc_geom::io::write_npy(&region, &m).unwrap();
+    let out_reg = tmp.join("inv-region");
+    let other = gen_dir.join("map-00001.npy");
+    let mut args = vec![
+        "invert",
+        "--run",
+        s(&run),
+        "--map",
+        s(&target),
+        "--region-map",
+        s(&other),
+        "--region",
+        s(&region),
+        "--template",
+        s(&template),
+        "--out",
+        s(&out_reg),
+    ];
+    args.extend(common);
+    let sum = ok(&headcraft(&args));
+    assert_eq!(sum["route"], "region");
+    assert_eq!(sum["region_fraction"].as_f64().unwrap(), 0.5);
+    assert!(sum["error_region_observed"].as_f64().unwrap().is_finite());
+    for f in [
+        "map.npy",
+        "fit_source.npy",
+        "fit_region.npy",
+        "latent_source.npy",
+        "latent_region.npy",
+        "preview.png",
+        "loss.csv",
+        "mesh.obj",
+        "summary.json",
+    ] {
+        assert!(out_reg.join(f).is_file(), "{f} missing");
+    }
+    let read = |f: &str| hc_geom::io::read_npy_f32(out_reg.join(f)).unwrap();
+    let (blend, src, reg) = (
+        read("map.npy"),
+        read("fit_source.npy"),
+        read("fit_region.npy"),
+    );
+    assert_eq!(blend.shape(), &[6, 8, 8]);
+    for ((ix, b), (s_, r_)) in blend.indexed_iter().zip(src.iter().zip(reg.iter())) {
+        let want = if ix[0] >= 3 { r_ } else { s_ };
+        assert_eq!(b, want, "{ix:?}");
+    }
+    let loss = std::fs::read_to_string(out_reg.join("loss.csv")).unwrap();
+    assert_eq!(loss.lines().count(), 81);
+
     // Bad input, each naming the culprit.
+    let bad_region = tmp.join("bad_region.npy");
+    hc_geom::io::write_npy(&bad_region, &ndarray::ArrayD::<f32>::zeros(vec![8, 12])).unwrap();
+    assert_clean_failure(
+        &headcraft(&[
+            "invert",
+            "--run",
+            s(&run),
+            "--map",
+            s(&target),
+            "--region-map",
+            s(&target),
+            "--region",
+            s(&bad_region),
+            "--out",
+            s(&tmp.join("o")),
+        ]),
+        "bad_region.npy",
+    );
     let bad = tmp.join("bad.npy");
     hc_geom::io::write_npy(&bad, &ndarray::ArrayD::<f32>::zeros(vec![6, 16, 16])).unwrap();
     let o = tmp.join("o");

@@ -1,6 +1,7 @@
 //! `headcraft invert`: fit a run's generator to a full or partial UV map, or straight to a
-//! partial 3D point cloud, and write the completed map, the mesh, previews, the loss
-//! history and `summary.json`.
+//! partial 3D point cloud, or to two maps for a region transfer (`--region-map`,
+//! `--region`), and write the completed map, the mesh, previews, the loss history and
+//! `summary.json`.
 
 use std::path::{Path, PathBuf};
 
@@ -18,8 +19,8 @@ use hc_geom::io::{read_mesh, read_point_cloud, write_atomic, write_mesh, write_n
 use hc_geom::render::{OrthoView, render_shaded_views};
 use hc_geom::uv::{UvMap, preview_map};
 use hc_invert::{
-    LatentSpace, MapLayout, MapLoss, MapTarget, PointTerm, PointsConfig, ProjectConfig, Schedule,
-    UvTemplate, invert_points, project,
+    LatentSpace, MapLayout, MapLoss, MapTarget, PointTerm, PointsConfig, ProjectConfig, Projection,
+    Schedule, UvTemplate, invert_points, project, transfer_region,
 };
 use ndarray::{ArrayD, IxDyn};
 use serde::Serialize;
@@ -53,6 +54,17 @@ pub struct InvertArgs {
     /// observed). Default: every finite texel.
     #[arg(long, requires = "map")]
     pub mask: Option<PathBuf>,
+    /// Region transfer (HeadCraft Fig. 8, right): a second head's map (same format as
+    /// `--map`; non-finite texels unobserved). Both maps are fitted; the result takes
+    /// `--region` from this one's completed map and the rest from `--map`'s (the source),
+    /// and is applied to `--template` when given.
+    #[arg(long, requires = "map", requires = "region")]
+    pub region_map: Option<PathBuf>,
+    /// The UV region to transfer (`.npy` or PNG; ≥ 0.5 = take from `--region-map`):
+    /// `[R, R]` (every channel), `[C, R, R]`, or for a 6-channel training-layout run the UV
+    /// square `[R, 2R]` (split into the two halves like the maps).
+    #[arg(long, requires = "region_map")]
+    pub region: Option<PathBuf>,
     /// Observed 3D points (PLY/OBJ) in the template's units.
     #[arg(long, requires = "template")]
     pub points: Option<PathBuf>,
@@ -73,9 +85,17 @@ pub struct InvertArgs {
     /// Optimise one w per synthesis input (W+) instead of one w.
     #[arg(long)]
     pub w_plus: bool,
-    /// Keep the generator's fixed noise instead of optimising the noise maps (map route).
-    #[arg(long)]
+    /// Keep the generator's fixed noise instead of optimising the noise maps (map route,
+    /// which optimises them by default).
+    #[arg(long, conflicts_with = "points")]
     pub fixed_noise: bool,
+    /// Optimise the noise maps too (3D route, which keeps the fixed noise by default): Adam
+    /// from N(0, 1), the projector's autocorrelation regulariser, renormalised every step.
+    #[arg(long, requires = "points")]
+    pub optimize_noise: bool,
+    /// Weight of the noise regulariser when the noise maps are optimised.
+    #[arg(long, default_value_t = 1e5)]
+    pub noise_weight: f64,
     /// Texel distance of the map route.
     #[arg(long, value_enum, default_value_t = LossArg::L2)]
     pub loss: LossArg,
@@ -112,6 +132,8 @@ pub struct InvertSummary {
     pub out: PathBuf,
     pub steps: usize,
     pub space: LatentSpace,
+    /// Whether the noise maps were optimised (otherwise the generator's fixed buffers).
+    pub noise_optimized: bool,
     /// Map route: MSE on the observed texels (data units). 3D route: mean distance from the
     /// observed points to the fitted surface (template units).
     pub error_observed: f64,
@@ -126,6 +148,12 @@ pub struct InvertSummary {
     pub error_mean_map: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub mean_map: Option<String>,
+    /// Region route: MSE of the `--region-map` fit on its observed texels.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error_region_observed: Option<f64>,
+    /// Region route: the fraction of values taken from `--region-map`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub region_fraction: Option<f64>,
     pub observed_fraction: Option<f64>,
     pub final_loss: f64,
     pub files: Vec<PathBuf>,
@@ -134,11 +162,25 @@ pub struct InvertSummary {
 impl Report for InvertSummary {
     fn text(&self) -> String {
         let mut s = format!(
-            "inverted ({} route, {} steps, {:?}): error on observed {:.4e}",
-            self.route, self.steps, self.space, self.error_observed
+            "inverted ({} route, {} steps, {:?}, {} noise): error on observed {:.4e}",
+            self.route,
+            self.steps,
+            self.space,
+            if self.noise_optimized {
+                "optimised"
+            } else {
+                "fixed"
+            },
+            self.error_observed
         );
         if let Some(b) = self.error_observed_start {
             s += &format!(" (at w_avg {b:.4e})");
+        }
+        if let (Some(e), Some(f)) = (self.error_region_observed, self.region_fraction) {
+            s += &format!(
+                "; region fit {e:.4e}, {:.1} % of the values transferred",
+                100.0 * f
+            );
         }
         if let (Some(a), Some(m)) = (self.error_all, self.error_mean_map) {
             s += &format!("; all texels {a:.4e} (mean map {m:.4e})");
@@ -153,6 +195,9 @@ pub fn run(args: &InvertArgs) -> anyhow::Result<()> {
     }
     if !(args.lr.is_finite() && args.lr > 0.0) {
         bail!("--lr must be positive, got {}", args.lr);
+    }
+    if !(args.noise_weight.is_finite() && args.noise_weight >= 0.0) {
+        bail!("--noise-weight must be ≥ 0, got {}", args.noise_weight);
     }
     if !(args.map_scale.is_finite() && args.map_scale > 0.0) {
         bail!("--map-scale must be positive, got {}", args.map_scale);
@@ -177,6 +222,17 @@ pub fn run(args: &InvertArgs) -> anyhow::Result<()> {
         LatentSpace::W
     };
     let summary = match (&args.map, &args.points) {
+        (Some(map), _) if args.region_map.is_some() => invert_region(
+            args,
+            map,
+            &g,
+            &norm,
+            c,
+            r,
+            space,
+            template.as_ref(),
+            &device,
+        )?,
         (Some(map), _) => invert_map(
             args,
             map,
@@ -290,18 +346,32 @@ fn apply_map(
     Ok((mesh, to_f64_vec(uv)?, [uc, h, w]))
 }
 
-#[allow(clippy::too_many_arguments)]
-fn invert_map(
-    args: &InvertArgs,
+/// A target map read for the map route: raw values, the observed mask and the projector's
+/// target (normalised units).
+struct LoadedTarget {
+    /// `[C·R·R]` in the data's units (non-finite = unobserved).
+    raw: Vec<f64>,
+    /// `[R·R]` (`channels` = 1) or `[C·R·R]` 0/1 values.
+    mask: Vec<f64>,
+    mask_channels: usize,
+    target: MapTarget,
+}
+
+impl LoadedTarget {
+    fn observed(&self, i: usize) -> bool {
+        let hw = self.mask.len() / self.mask_channels;
+        self.mask[if self.mask_channels == 1 { i % hw } else { i }] > 0.5
+    }
+}
+
+fn load_target(
     path: &Path,
-    g: &Generator,
+    mask_path: Option<&Path>,
     norm: &Normalization,
     c: usize,
     r: usize,
-    space: LatentSpace,
-    template: Option<&UvTemplate>,
     device: &Device,
-) -> anyhow::Result<InvertSummary> {
+) -> anyhow::Result<LoadedTarget> {
     let (mc, h, w, raw) = read_map(path)?;
     if (mc, h, w) != (c, r, r) {
         bail!(
@@ -310,7 +380,7 @@ fn invert_map(
         );
     }
     let hw = r * r;
-    let (mask_c, mut mask) = match &args.mask {
+    let (mask_c, mut mask) = match mask_path {
         Some(p) => read_mask(p, c, r)?,
         None => (1, vec![1.0; hw]),
     };
@@ -326,8 +396,6 @@ fn invert_map(
         }
     }
     let mc = mask.len() / hw;
-    let observed = |i: usize| mask[if mc == 1 { i % hw } else { i }] > 0.5;
-    let complete = (0..c * hw).all(observed);
     let mut normed = raw.clone();
     for (i, v) in normed.iter_mut().enumerate() {
         let k = i / hw;
@@ -339,10 +407,20 @@ fn invert_map(
         Some(tensor_from_f64(mask.clone(), [1, mc, r, r], device)),
     )
     .with_context(|| format!("target {}", path.display()))?;
-    let cfg = ProjectConfig {
+    Ok(LoadedTarget {
+        raw,
+        mask,
+        mask_channels: mc,
+        target,
+    })
+}
+
+fn project_config(args: &InvertArgs, space: LatentSpace) -> ProjectConfig {
+    ProjectConfig {
         steps: args.steps,
         space,
         optimize_noise: !args.fixed_noise,
+        noise_weight: args.noise_weight,
         loss: match args.loss {
             LossArg::L1 => MapLoss::L1,
             LossArg::L2 => MapLoss::L2,
@@ -353,11 +431,61 @@ fn invert_map(
         },
         w_avg_samples: args.w_avg_samples,
         seed: args.seed,
-        ..ProjectConfig::default()
+    }
+}
+
+fn write_latent(path: &Path, ws: &[Vec<f64>]) -> anyhow::Result<()> {
+    let flat: Vec<f64> = ws.iter().flatten().copied().collect();
+    write_array(path, &[ws.len(), ws[0].len()], &flat)
+}
+
+fn write_map_history(path: &Path, fits: &[(&str, &Projection)]) -> anyhow::Result<()> {
+    let several = fits.len() > 1;
+    let header = if several {
+        "fit,step,total,data,noise,learning_rate"
+    } else {
+        "step,total,data,noise,learning_rate"
     };
-    let p = project(g, target, &cfg, device)?;
+    write_csv(
+        path,
+        header,
+        fits.iter().flat_map(|(name, p)| {
+            p.history.iter().map(move |s| {
+                let row = format!(
+                    "{},{},{},{},{}",
+                    s.step, s.total, s.data, s.noise, s.learning_rate
+                );
+                if several {
+                    format!("{name},{row}")
+                } else {
+                    row
+                }
+            })
+        }),
+    )
+}
+
+#[allow(clippy::too_many_arguments)]
+fn invert_map(
+    args: &InvertArgs,
+    path: &Path,
+    g: &Generator,
+    norm: &Normalization,
+    c: usize,
+    r: usize,
+    space: LatentSpace,
+    template: Option<&UvTemplate>,
+    device: &Device,
+) -> anyhow::Result<InvertSummary> {
+    let hw = r * r;
+    let t = load_target(path, args.mask.as_deref(), norm, c, r, device)?;
+    let observed = |i: usize| t.observed(i);
+    let complete = (0..c * hw).all(observed);
+    let cfg = project_config(args, space);
+    let p = project(g, t.target.clone(), &cfg, device)?;
     let mut completed = p.map.clone();
     norm.denormalize(&mut completed, hw);
+    let raw = &t.raw;
 
     let out = &args.out;
     let mut files = Vec::new();
@@ -365,8 +493,7 @@ fn invert_map(
     write_array(&f, &[c, r, r], &completed)?;
     files.push(f);
     let f = out.join("latent.npy");
-    let ws: Vec<f64> = p.ws.iter().flatten().copied().collect();
-    write_array(&f, &[p.ws.len(), p.ws[0].len()], &ws)?;
+    write_latent(&f, &p.ws)?;
     files.push(f);
     // Preview: target (unobserved texels blank), completed map.
     let shown: Vec<f64> = raw
@@ -379,16 +506,7 @@ fn invert_map(
     write_grid_png_values(&shown, 2, c, r, &f)?;
     files.push(f);
     let f = out.join("loss.csv");
-    write_csv(
-        &f,
-        "step,total,data,noise,learning_rate",
-        p.history.iter().map(|s| {
-            format!(
-                "{},{},{},{},{}",
-                s.step, s.total, s.data, s.noise, s.learning_rate
-            )
-        }),
-    )?;
+    write_map_history(&f, &[("map", &p)])?;
     files.push(f);
     if let Some(t) = template {
         let (mesh, uv, dims) = apply_map(&completed, c, r, norm, t, args.map_scale, device)?;
@@ -398,8 +516,8 @@ fn invert_map(
     let (error_all, error_mean_map, mean_map) = if complete {
         let (mean, source) = mean_map(args.data.as_deref(), norm, c, r)?;
         (
-            Some(mse(&completed, &raw, |_| true)),
-            Some(mse(&mean, &raw, |_| true)),
+            Some(mse(&completed, raw, |_| true)),
+            Some(mse(&mean, raw, |_| true)),
             Some(source),
         )
     } else {
@@ -411,13 +529,159 @@ fn invert_map(
         out: out.clone(),
         steps: args.steps,
         space,
-        error_observed: mse(&completed, &raw, observed),
+        noise_optimized: cfg.optimize_noise,
+        error_observed: mse(&completed, raw, observed),
         error_observed_start: None,
         error_all,
         error_mean_map,
         mean_map,
+        error_region_observed: None,
+        region_fraction: None,
         observed_fraction: Some(seen as f64 / (c * hw) as f64),
         final_loss: p.history.last().map(|s| s.total).unwrap_or(f64::NAN),
+        files,
+    })
+}
+
+/// The region mask of `--region` as `[C·R·R]` 0/1 values (see [`InvertArgs::region`]).
+fn read_region(path: &Path, c: usize, r: usize) -> anyhow::Result<Vec<f64>> {
+    let (mc, h, w, v) = read_map(path)?;
+    let bin = |x: f64| if x >= 0.5 { 1.0 } else { 0.0 };
+    let hw = r * r;
+    if h == r && w == r && (mc == 1 || mc == c) {
+        return Ok((0..c * hw)
+            .map(|i| bin(v[if mc == 1 { i % hw } else { i }]))
+            .collect());
+    }
+    if MapLayout::for_channels(c) == MapLayout::Halves && mc == 1 && h == r && w == 2 * r {
+        // Split the UV square into the training layout's halves: channel k is half k / (C/2).
+        let m = UvMap::new(1, h, w, v.iter().map(|&x| x as f32).collect())?;
+        let halves = hc_geom::uv::split_halves(&m)?;
+        let half_c = c / 2;
+        return Ok((0..c * hw)
+            .map(|i| {
+                let (k, t) = (i / hw, i % hw);
+                bin(halves.data[(k / half_c) * hw + t] as f64)
+            })
+            .collect());
+    }
+    let uv = if MapLayout::for_channels(c) == MapLayout::Halves {
+        format!(", or the UV square [{r}, {}]", 2 * r)
+    } else {
+        String::new()
+    };
+    bail!(
+        "{}: region mask is [{mc}, {h}, {w}], expected [{r}, {r}], [{c}, {r}, {r}]{uv}",
+        path.display()
+    )
+}
+
+/// Region transfer: fit `--map` (the source) and `--region-map`, take `--region` from the
+/// second completed map and the rest from the first.
+#[allow(clippy::too_many_arguments)]
+fn invert_region(
+    args: &InvertArgs,
+    path: &Path,
+    g: &Generator,
+    norm: &Normalization,
+    c: usize,
+    r: usize,
+    space: LatentSpace,
+    template: Option<&UvTemplate>,
+    device: &Device,
+) -> anyhow::Result<InvertSummary> {
+    let hw = r * r;
+    let other_path = args.region_map.as_deref().context("--region-map")?;
+    let region_path = args.region.as_deref().context("--region")?;
+    let region = read_region(region_path, c, r)?;
+    let source = load_target(path, args.mask.as_deref(), norm, c, r, device)?;
+    let other = load_target(other_path, None, norm, c, r, device)?;
+    let cfg = project_config(args, space);
+    let tr = transfer_region(
+        g,
+        other.target.clone(),
+        source.target.clone(),
+        &region,
+        &cfg,
+        device,
+    )
+    .with_context(|| {
+        format!(
+            "transferring {} onto {}",
+            other_path.display(),
+            path.display()
+        )
+    })?;
+    let raw_of = |m: &[f64]| {
+        let mut m = m.to_vec();
+        norm.denormalize(&mut m, hw);
+        m
+    };
+    let (blended, fit_source, fit_other) = (
+        raw_of(&tr.map),
+        raw_of(&tr.rest_source.map),
+        raw_of(&tr.region_source.map),
+    );
+    let out = &args.out;
+    let mut files = Vec::new();
+    for (name, m) in [
+        ("map.npy", &blended),
+        ("fit_source.npy", &fit_source),
+        ("fit_region.npy", &fit_other),
+    ] {
+        let f = out.join(name);
+        write_array(&f, &[c, r, r], m)?;
+        files.push(f);
+    }
+    for (name, p) in [
+        ("latent_source.npy", &tr.rest_source),
+        ("latent_region.npy", &tr.region_source),
+    ] {
+        let f = out.join(name);
+        write_latent(&f, &p.ws)?;
+        files.push(f);
+    }
+    // Preview: the source fit, the region fit, the transfer.
+    let shown: Vec<f64> = fit_source
+        .iter()
+        .chain(&fit_other)
+        .chain(&blended)
+        .copied()
+        .collect();
+    let f = out.join("preview.png");
+    write_grid_png_values(&shown, 3, c, r, &f)?;
+    files.push(f);
+    let f = out.join("loss.csv");
+    write_map_history(
+        &f,
+        &[("source", &tr.rest_source), ("region", &tr.region_source)],
+    )?;
+    files.push(f);
+    if let Some(t) = template {
+        let (mesh, uv, dims) = apply_map(&blended, c, r, norm, t, args.map_scale, device)?;
+        files.extend(write_mesh_outputs(out, &mesh, &uv, dims)?);
+    }
+    let seen = (0..c * hw).filter(|&i| source.observed(i)).count();
+    Ok(InvertSummary {
+        route: "region",
+        out: out.clone(),
+        steps: args.steps,
+        space,
+        noise_optimized: cfg.optimize_noise,
+        error_observed: mse(&fit_source, &source.raw, |i| source.observed(i)),
+        error_observed_start: None,
+        error_all: None,
+        error_mean_map: None,
+        mean_map: None,
+        error_region_observed: Some(mse(&fit_other, &other.raw, |i| other.observed(i))),
+        region_fraction: Some(region.iter().sum::<f64>() / region.len() as f64),
+        observed_fraction: Some(seen as f64 / (c * hw) as f64),
+        final_loss: tr
+            .rest_source
+            .history
+            .last()
+            .map(|s| s.total)
+            .unwrap_or(f64::NAN),
         files,
     })
 }
@@ -516,6 +780,8 @@ fn invert_cloud(
             },
         },
         prior_weight: args.prior,
+        optimize_noise: args.optimize_noise,
+        noise_weight: args.noise_weight,
         map_scale: args.map_scale,
         schedule: Schedule {
             learning_rate: args.lr,
@@ -545,17 +811,16 @@ fn invert_cloud(
     write_array(&f, &[c, h, own.len() / (c * h)], &own)?;
     files.push(f);
     let f = out.join("latent.npy");
-    let ws: Vec<f64> = fit.ws.iter().flatten().copied().collect();
-    write_array(&f, &[fit.ws.len(), fit.ws[0].len()], &ws)?;
+    write_latent(&f, &fit.ws)?;
     files.push(f);
     let f = out.join("loss.csv");
     write_csv(
         &f,
-        "step,total,data,prior,learning_rate",
+        "step,total,data,prior,noise,learning_rate",
         fit.history.iter().map(|s| {
             format!(
-                "{},{},{},{},{}",
-                s.step, s.total, s.data, s.prior, s.learning_rate
+                "{},{},{},{},{},{}",
+                s.step, s.total, s.data, s.prior, s.noise, s.learning_rate
             )
         }),
     )?;
@@ -565,11 +830,14 @@ fn invert_cloud(
         out: out.clone(),
         steps: args.steps,
         space,
+        noise_optimized: fit.noise_optimized,
         error_observed: fit.distance_after,
         error_observed_start: Some(fit.distance_before),
         error_all: None,
         error_mean_map: None,
         mean_map: None,
+        error_region_observed: None,
+        region_fraction: None,
         observed_fraction: None,
         final_loss: fit.history.last().map(|s| s.total).unwrap_or(f64::NAN),
         files,

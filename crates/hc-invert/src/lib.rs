@@ -26,7 +26,7 @@ pub mod template;
 
 pub use error::{InvertError, Result};
 pub use layout::MapLayout;
-pub use points::{PointTerm, PointsConfig, PointsFit, invert_points};
+pub use points::{PointTerm, PointsConfig, PointsFit, PointsInverter, invert_points};
 pub use project::{LatentSpace, MapLoss, MapTarget, ProjectConfig, Projection, Projector, project};
 pub use region::{RegionTransfer, blend_regions, transfer_region};
 pub use schedule::Schedule;

@@ -56,6 +56,21 @@ pub fn noise_regularizer(noises: &[Tensor<4>]) -> Option<Tensor<1>> {
         .reduce(|a, b| a + b)
 }
 
+/// `data + weight · Σ_k R(n_k)` and the unweighted `Σ_k R(n_k)` (`None` when `weight` is 0
+/// or there are no maps): the noise term shared by the UV projector and the 3D route.
+pub fn with_noise_penalty(
+    data: Tensor<1>,
+    noises: &[Tensor<4>],
+    weight: f64,
+) -> (Tensor<1>, Option<Tensor<1>>) {
+    let noise = (weight > 0.0).then(|| noise_regularizer(noises)).flatten();
+    let total = match &noise {
+        Some(n) => data + n.clone() * weight,
+        None => data,
+    };
+    (total, noise)
+}
+
 /// `(n − mean n) / √mean((n − mean n)²)`: the projector's renormalisation after each step
 /// (outside the graph). `[1, 1, R, R]` → same.
 pub fn renormalize(noise: Tensor<4>) -> Tensor<4> {

@@ -20,7 +20,7 @@ use rand::rngs::StdRng;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{InvertError, Result, invalid};
-use crate::noise::{noise_regularizer, renormalize};
+use crate::noise::{renormalize, with_noise_penalty};
 use crate::schedule::Schedule;
 use crate::synthesis::{const_noise_maps, noise_layers, synthesize};
 
@@ -216,13 +216,7 @@ pub fn map_objective(
 ) -> Result<Objective> {
     let map = synthesize(net, latent_to_ws(latent, net.num_ws), noises)?;
     let data = target.distance(map.clone(), loss);
-    let noise = (noise_weight > 0.0)
-        .then(|| noise_regularizer(noises))
-        .flatten();
-    let total = match &noise {
-        Some(n) => data.clone() + n.clone() * noise_weight,
-        None => data.clone(),
-    };
+    let (total, noise) = with_noise_penalty(data.clone(), noises, noise_weight);
     Ok(Objective {
         total,
         data,
@@ -341,6 +335,15 @@ impl LatentState {
             }
         }
         Ok(())
+    }
+
+    /// The current noise maps, one `[R_k·R_k]` vector per noise layer.
+    pub fn noise_values(&self) -> Result<Vec<Vec<f64>>> {
+        let mut out = Vec::with_capacity(self.noises.len());
+        for n in &self.noises {
+            out.push(to_f64_vec(n.clone().detach())?);
+        }
+        Ok(out)
     }
 
     /// `[num_ws][w_dim]` of the current latent.

@@ -9,7 +9,8 @@ use crate::error::{Result, invalid};
 use crate::project::{MapTarget, ProjectConfig, Projection, project};
 
 /// `m ⊙ a + (1 − m) ⊙ b` per texel. `a`, `b`: `[C·H·W]`; `region`: `[H·W]` in [0, 1]
-/// (1 = take `a`), shared by all channels.
+/// (1 = take `a`), shared by all channels, or `[C·H·W]`, one weight per value (e.g. a UV
+/// mask split into the training layout's halves).
 pub fn blend_regions(a: &[f64], b: &[f64], region: &[f64]) -> Result<Vec<f64>> {
     let hw = region.len();
     if hw == 0 || a.len() != b.len() || a.len() % hw != 0 {
@@ -40,7 +41,7 @@ pub struct RegionTransfer {
 }
 
 /// Fit `region_from` and `rest_from` (see [`MapTarget`]) and blend the completed maps with
-/// `region` (`[R·R]`, e.g. the scalp half of the training layout).
+/// `region` (`[R·R]` or `[C·R·R]`, see [`blend_regions`]; e.g. the scalp).
 pub fn transfer_region(
     generator: &Generator,
     region_from: MapTarget,

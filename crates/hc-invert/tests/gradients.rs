@@ -12,7 +12,7 @@ use hc_geom::gradcheck::{GradCheckOptions, check_gradient};
 use hc_invert::MapLayout;
 use hc_invert::layout::join_halves;
 use hc_invert::noise::noise_regularizer;
-use hc_invert::points::{HeadGenerator, PointTarget, points_objective};
+use hc_invert::points::{HeadGenerator, PointTarget, WPrior, points_objective};
 use hc_invert::project::{MapLoss, MapTarget, map_objective};
 use hc_invert::synthesis::{const_noise_maps, noise_layers};
 use hc_invert::{PointTerm, UvTemplate};
@@ -180,7 +180,8 @@ fn grid_template(n: usize) -> TriMesh {
 }
 
 /// The whole 3D objective (generator → de-normalise → halves → sampler at the template's
-/// UV copies → one-directional Chamfer / point-to-surface + W prior) w.r.t. w. The
+/// UV copies → one-directional Chamfer / point-to-surface + W prior, + the noise
+/// regulariser when the noise is optimised) w.r.t. w, and w.r.t. a noise map. The
 /// discrete choices are recomputed in every evaluation; with ε = 1e-6 they do not change.
 #[test]
 fn points_objective_gradient_wrt_w() {
@@ -194,7 +195,6 @@ fn points_objective_gradient_wrt_w() {
     let template = UvTemplate::from_mesh(&mesh, &d).unwrap();
     let head = HeadGenerator {
         net: &g.synthesis,
-        noises: const_noise_maps(&g.synthesis),
         norm: &norm,
         layout: MapLayout::Halves,
         template: &template,
@@ -212,18 +212,41 @@ fn points_objective_gradient_wrt_w() {
         })
         .collect();
     let w = randn(5, [1, 1, 4], &d);
-    let w_avg = randn(6, [1, 1, 4], &d);
-    for term in [
-        PointTerm::PointToSurface,
-        PointTerm::Chamfer {
-            max_dist2: Some(0.5),
-        },
+    let prior = WPrior {
+        w_avg: randn(6, [1, 1, 4], &d),
+        w_std: 1.3,
+        weight: 0.1,
+    };
+    let fixed = const_noise_maps(&g.synthesis);
+    // Optimised noise maps (N(0, 1) draws) with the projector's regulariser, weight 1e2.
+    let drawn: Vec<Tensor<4>> = noise_layers(&g.synthesis)
+        .iter()
+        .enumerate()
+        .map(|(k, l)| randn(40 + k as u64, [1, 1, l.resolution, l.resolution], &d))
+        .collect();
+    for (term, noises, noise_weight) in [
+        (PointTerm::PointToSurface, &fixed, 0.0),
+        (
+            PointTerm::Chamfer {
+                max_dist2: Some(0.5),
+            },
+            &fixed,
+            0.0,
+        ),
+        (PointTerm::PointToSurface, &drawn, 1e2),
+        (
+            PointTerm::Chamfer {
+                max_dist2: Some(0.5),
+            },
+            &drawn,
+            1e2,
+        ),
     ] {
         let target = PointTarget::new(&points, term, &template, &d).unwrap();
         let f = |x: Tensor<3>| {
-            points_objective(&head, &target, x, w_avg.clone(), 1.3, 0.1)
+            points_objective(&head, &target, x, noises, &prior, noise_weight)
                 .unwrap()
-                .0
+                .total
         };
         // The closest points on the surface are found in f32 (the BVH), so f(x ± ε) carries
         // f32 noise: measured, the point-to-surface error scales as 1/ε (2.7e-4 at 1e-6,
@@ -238,5 +261,24 @@ fn points_objective_gradient_wrt_w() {
             ..GradCheckOptions::default()
         };
         check_gradient(&f, &w, &o).unwrap().within(TOL).unwrap();
+        // W.r.t. the last (8²) noise map, which the data term sees through the noise
+        // strength and the regulariser sees directly. With the Chamfer term only: the noise
+        // path is the same graph for both terms, and the point-to-surface term's f32 closest
+        // points put ~5e-7 of noise into f(x ± ε) at every usable ε (measured: 2.3e-6
+        // relative with Ridders from 1e-2, 4.8e-6 central at 1e-3).
+        if noise_weight > 0.0 && matches!(term, PointTerm::Chamfer { .. }) {
+            let last = noises.len() - 1;
+            let f = |n: Tensor<4>| {
+                let mut all = noises.clone();
+                all[last] = n;
+                points_objective(&head, &target, w.clone(), &all, &prior, noise_weight)
+                    .unwrap()
+                    .total
+            };
+            check_gradient(&f, &noises[last], &o)
+                .unwrap()
+                .within(TOL)
+                .unwrap();
+        }
     }
 }
