@@ -1,41 +1,53 @@
 //! Inversion on maps generated from known latents: recovery from all texels and from 30 %
-//! of them, the 3D route against a partial point cloud, region transfer, bad input.
+//! of them by a generator trained here on a small synthetic distribution, the 3D route
+//! against a partial point cloud (with and without noise optimisation), region transfer,
+//! bad input.
 //!
-//! The generator has fixed random weights (`Generator::new` with a seed; its noise strengths
-//! are 0 as initialised, so the optimised noise maps cannot mask a wrong latent): a legitimate generator of maps from known latents, and seconds cheaper than
-//! training one; the recovery check is "maps generated from known latents, inversion
-//! recovers them, far better than the mean map does".
+//! The recovery check trains a tiny generator (16², 3 channels) on smooth random blobs
+//! with hc-gan's `Trainer`, checks it really learnt them (random-feature MMD² far below the
+//! untrained generator's), then inverts maps it generates from known latents. The other
+//! tests use fixed random weights (`Generator::new` with a seed): a legitimate generator of
+//! maps from known latents, and cheaper.
 
 use burn::module::Module;
 use burn::tensor::Device;
 use glam::Vec3;
-use hc_gan::dataset::Normalization;
+use hc_gan::dataset::{MapDataset, Normalization};
+use hc_gan::metrics::{RandomFeatures, map_median_bandwidth, map_mmd2};
 use hc_gan::rng::{normal_tensor, tensor_from_f64, to_f64_vec};
-use hc_gan::{Generator, GeneratorConfig, NoiseMode};
+use hc_gan::{Generator, GeneratorConfig, NoiseMode, checkpoint};
 use hc_invert::project::latent_to_ws;
 use hc_invert::synthesis::{const_noise_maps, synthesize};
 use hc_invert::{
-    LatentSpace, MapLayout, MapTarget, PointTerm, PointsConfig, ProjectConfig, Schedule,
-    UvTemplate, blend_regions, invert_points, project,
+    LatentSpace, MapLayout, MapTarget, PointTerm, PointsConfig, PointsInverter, ProjectConfig,
+    Schedule, UvTemplate, blend_regions, invert_points, project,
 };
 use hc_optim::head::procedural::{ProceduralConfig, ProceduralHead};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
+#[path = "common/fixture.rs"]
+mod fixture;
+
 fn device() -> Device {
     Device::flex().autodiff()
 }
 
-fn generator(res: usize, channels: usize, seed: u64, d: &Device) -> Generator {
-    let c = GeneratorConfig::new()
+fn generator_config(res: usize, channels: usize) -> GeneratorConfig {
+    GeneratorConfig::new()
         .with_z_dim(16)
         .with_w_dim(16)
         .with_mapping_layers(2)
         .with_resolution(res)
         .with_channels(channels)
         .with_channel_base(16 * res)
-        .with_channel_max(16);
-    Generator::new(&c, seed, d).unwrap().no_grad()
+        .with_channel_max(16)
+}
+
+fn generator(res: usize, channels: usize, seed: u64, d: &Device) -> Generator {
+    Generator::new(&generator_config(res, channels), seed, d)
+        .unwrap()
+        .no_grad()
 }
 
 /// `G(mapping(z))` for `n` seeded `z` with the fixed noise: `[n][C·R·R]`.
@@ -92,67 +104,167 @@ fn config(steps: usize, space: LatentSpace) -> ProjectConfig {
     }
 }
 
-/// Measured (16², 3 channels, 200 steps, W, noise optimised, seed 3): all texels MSE 5.2e-8
-/// (mean map 0.69); 30 % of texels: observed 7.3e-8, unobserved 6.9e-8 (mean map 0.72);
-/// W+ at 100 steps 1.4e-2.
+/// The committed trained generator (see `tests/common/fixture.rs`), its config checked
+/// against the fixture's recipe and its weights against the recorded hash.
+fn trained_generator(d: &Device) -> Generator {
+    let dir = fixture::fixture_dir();
+    let config = checkpoint::load_config(&dir).unwrap();
+    assert_eq!(
+        config,
+        fixture::train_config(),
+        "the fixture's config.json is not the recipe"
+    );
+    let latest = checkpoint::latest(&dir).unwrap().unwrap();
+    assert_eq!(latest.step, fixture::STEPS);
+    let bytes = std::fs::read(dir.join(&latest.dir).join("g_ema.bpk")).unwrap();
+    assert_eq!(
+        fixture::fnv1a(&bytes),
+        fixture::G_EMA_FNV1A,
+        "g_ema.bpk is not the recorded fixture (re-run examples/train_fixture.rs)"
+    );
+    checkpoint::load_generator(&dir, d).unwrap().0.no_grad()
+}
+
+/// The issue-9 check on a trained generator (the committed fixture: 16², 3 channels,
+/// trained by hc-gan's `Trainer` on smooth random blobs). First: it really is trained
+/// (random-feature MMD² to held-out blobs far below the untrained generator's of the same
+/// seed). Then maps it generates from two known latents are inverted from all texels and
+/// from a random 30 % of them; errors are printed (`--nocapture`). Measured (W, 150
+/// steps, noise optimised; MSE in normalised units): MMD² 4.4e-3 trained vs 3.0e-1
+/// untrained; map 0: all texels 4.8e-3 (mean map 0.63), 30 %: observed 2.6e-3,
+/// unobserved 3.6e-3 (mean map 0.62); map 1: 2.6e-3 (0.34), 3.0e-3 / 3.6e-3 (0.34); fixed
+/// noise, 30 %: unobserved 5.9e-3; W+ all texels 3.5e-3.
 #[test]
 fn inversion_recovers_generated_maps_from_all_and_from_30_percent_of_texels() {
     let d = device();
-    let (res, c) = (16, 3);
-    let g = generator(res, c, 3, &d);
+    let (res, c) = (fixture::RES, fixture::CHANNELS);
+    let g = trained_generator(&d);
+    let untrained = Generator::new(
+        &fixture::generator_config(),
+        fixture::train_config().seed,
+        &d,
+    )
+    .unwrap()
+    .no_grad();
+    let data = MapDataset::from_raw(fixture::training_maps(), c, res).unwrap();
+    let nz = Normalization::load(&fixture::fixture_dir().join("normalization.json")).unwrap();
+    // (serde_json's float parsing may differ from the written value in the last ulp.)
+    let close = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-12);
+    assert!(
+        close(&nz.mean, &data.normalization.mean) && close(&nz.std, &data.normalization.std),
+        "the fixture's normalization.json is not that of the blobs"
+    );
+    let held_out: Vec<Vec<f64>> = fixture::blobs(256, 2)
+        .into_iter()
+        .map(|m| {
+            m.iter()
+                .enumerate()
+                .map(|(i, v)| (v - nz.mean[i / (res * res)]) / nz.std[i / (res * res)])
+                .collect()
+        })
+        .collect();
+    let feats = RandomFeatures::new(c * res * res, 64, 99);
+    let bw = map_median_bandwidth(&feats, &held_out);
     let pool = generated(&g, 256, 11, &d);
+    let mmd_trained = map_mmd2(&feats, &pool, &held_out, bw);
+    let mmd_untrained = map_mmd2(&feats, &generated(&untrained, 256, 11, &d), &held_out, bw);
+    eprintln!("fixture: MMD² trained {mmd_trained:.3e}, untrained {mmd_untrained:.3e}");
+    assert!(
+        mmd_trained < 0.25 * mmd_untrained,
+        "the fixture did not learn the blobs: {mmd_trained} vs {mmd_untrained}"
+    );
+
     let n = c * res * res;
     let mean_map: Vec<f64> = (0..n)
         .map(|i| pool.iter().map(|m| m[i]).sum::<f64>() / pool.len() as f64)
         .collect();
-    let truth = &generated(&g, 1, 12345, &d)[0];
-    let target = || tensor_from_f64(truth.clone(), [1, c, res, res], &d);
-    let cfg = config(200, LatentSpace::W);
-
-    let full = project(&g, MapTarget::new(target(), None).unwrap(), &cfg, &d).unwrap();
-    let err_full = mse(&full.map, truth, |_| true);
-    let err_mean = mse(&mean_map, truth, |_| true);
-    eprintln!("full: MSE {err_full:.3e}, mean map {err_mean:.3e}");
-    assert_eq!(full.history.len(), 200);
-    assert!(full.history.last().unwrap().data < full.history[0].data);
-    assert!(
-        err_full < 1e-3 * err_mean,
-        "{err_full} vs mean map {err_mean}"
-    );
-
     let mut rng = StdRng::seed_from_u64(5);
     let mask: Vec<f64> = (0..res * res)
         .map(|_| if rng.random::<f64>() < 0.3 { 1.0 } else { 0.0 })
         .collect();
     let m = tensor_from_f64(mask.clone(), [1, 1, res, res], &d);
-    let part = project(&g, MapTarget::new(target(), Some(m)).unwrap(), &cfg, &d).unwrap();
     let seen = |i: usize| mask[i % (res * res)] > 0.5;
+    let cfg = config(INVERT_STEPS, LatentSpace::W);
+
+    // Known latents → target maps; invert each from all texels and from 30 % of them.
+    let truths = generated(&g, 2, 12345, &d);
+    for (k, truth) in truths.iter().enumerate() {
+        let target = || tensor_from_f64(truth.clone(), [1, c, res, res], &d);
+        let full = project(&g, MapTarget::new(target(), None).unwrap(), &cfg, &d).unwrap();
+        let err_full = mse(&full.map, truth, |_| true);
+        let err_mean = mse(&mean_map, truth, |_| true);
+        assert_eq!(full.history.len(), INVERT_STEPS);
+        assert!(full.history.last().unwrap().data < full.history[0].data);
+
+        let part = project(
+            &g,
+            MapTarget::new(target(), Some(m.clone())).unwrap(),
+            &cfg,
+            &d,
+        )
+        .unwrap();
+        let (obs, unobs, all) = (
+            mse(&part.map, truth, seen),
+            mse(&part.map, truth, |i| !seen(i)),
+            mse(&part.map, truth, |_| true),
+        );
+        let mean_unobs = mse(&mean_map, truth, |i| !seen(i));
+        eprintln!(
+            "map {k}: all texels: MSE {err_full:.3e} (mean map {err_mean:.3e}); \
+             30 %: observed {obs:.3e}, unobserved {unobs:.3e}, all {all:.3e} \
+             (mean map unobserved {mean_unobs:.3e})"
+        );
+        assert!(
+            err_full < 0.02 * err_mean,
+            "all texels: {err_full} vs mean map {err_mean}"
+        );
+        assert!(
+            unobs < 0.1 * mean_unobs,
+            "30 %: unobserved {unobs} vs mean map {mean_unobs}"
+        );
+    }
+
+    // With the generator's own noise buffers (those the targets were made with) instead of
+    // optimised noise maps: the same recovery, so the residual is the optimisation's, not
+    // the noise's.
+    let truth = &truths[0];
+    let fixed = project(
+        &g,
+        MapTarget::new(
+            tensor_from_f64(truth.clone(), [1, c, res, res], &d),
+            Some(m.clone()),
+        )
+        .unwrap(),
+        &ProjectConfig {
+            optimize_noise: false,
+            ..cfg.clone()
+        },
+        &d,
+    )
+    .unwrap();
     let (obs, unobs) = (
-        mse(&part.map, truth, seen),
-        mse(&part.map, truth, |i| !seen(i)),
+        mse(&fixed.map, truth, seen),
+        mse(&fixed.map, truth, |i| !seen(i)),
     );
-    let mean_unobs = mse(&mean_map, truth, |i| !seen(i));
-    eprintln!(
-        "30%: observed {obs:.3e}, unobserved {unobs:.3e}, mean map unobserved {mean_unobs:.3e}"
-    );
-    assert!(
-        unobs < 1e-2 * mean_unobs,
-        "{unobs} vs mean map {mean_unobs}"
-    );
+    eprintln!("30 %, fixed noise: observed {obs:.3e}, unobserved {unobs:.3e}");
+    assert!(unobs < 0.1 * mse(&mean_map, truth, |i| !seen(i)));
 
     // W+ from all texels fits the observed values too.
     let plus = project(
         &g,
-        MapTarget::new(target(), None).unwrap(),
-        &config(100, LatentSpace::WPlus),
+        MapTarget::new(tensor_from_f64(truth.clone(), [1, c, res, res], &d), None).unwrap(),
+        &config(INVERT_STEPS, LatentSpace::WPlus),
         &d,
     )
     .unwrap();
     assert_eq!(plus.ws.len(), g.num_ws());
     let err_plus = mse(&plus.map, truth, |_| true);
-    eprintln!("W+ (100 steps): MSE {err_plus:.3e}");
-    assert!(err_plus < 0.1 * err_mean);
+    let err_mean = mse(&mean_map, truth, |_| true);
+    eprintln!("W+: MSE {err_plus:.3e} (mean map {err_mean:.3e})");
+    assert!(err_plus < 0.05 * err_mean);
 }
+
+const INVERT_STEPS: usize = 150;
 
 #[test]
 fn projector_schedule_follows_the_stylegan2_ada_ramps() {
@@ -261,6 +373,108 @@ fn points_inversion_lowers_the_observed_distance_and_completes_the_head() {
     assert!(back_err(fit.mesh.positions()) < 0.7 * start);
 }
 
+/// The 3D route with the noise maps optimised (stylegan2-ada projector): a generator whose
+/// noise strengths are made non-zero (untrained ones are 0, which would leave the data term
+/// blind to the noise); the noise maps change, stay at zero mean and unit variance after
+/// every step, and the observed distance still falls.
+#[test]
+fn points_inversion_optimises_the_noise_maps_and_keeps_them_normalised() {
+    let d = device();
+    let head = ProceduralHead::build(ProceduralConfig::coarse()).unwrap();
+    let mesh = head.template.mesh.map_positions(|p| p * 120.0).unwrap();
+    let template = UvTemplate::from_mesh(&mesh, &d).unwrap();
+    let mut g = generator(8, 6, 21, &d);
+    for blk in &mut g.synthesis.blocks {
+        for l in blk.conv0.iter_mut().chain(std::iter::once(&mut blk.conv1)) {
+            l.noise_strength = l.noise_strength.clone().map(|t| t.ones_like() * 0.2);
+        }
+    }
+    let norm = Normalization {
+        mean: vec![0.0; 6],
+        std: vec![0.5; 6],
+    };
+    let layout = MapLayout::Halves;
+    let z = normal_tensor(&mut StdRng::seed_from_u64(77), [1, 16], &d);
+    let w = g.mapping.forward(z).reshape([1, 1, 16]);
+    let img = synthesize(
+        &g.synthesis,
+        latent_to_ws(w, g.num_ws()),
+        &const_noise_maps(&g.synthesis),
+    )
+    .unwrap();
+    let truth = template
+        .displaced(layout.to_uv_map(img, &norm).unwrap())
+        .unwrap();
+    let truth = hc_geom::tensor::tensor_to_points(truth).unwrap();
+    let front: Vec<Vec3> = truth.iter().copied().filter(|p| p.z > 0.0).collect();
+    let cfg = PointsConfig {
+        steps: 40,
+        map_scale: 1.0,
+        w_avg_samples: 2000,
+        optimize_noise: true,
+        ..PointsConfig::default()
+    };
+    let mut inv = PointsInverter::new(&g, &norm, layout, &template, &front, &cfg, &d).unwrap();
+    let start = inv.noises().unwrap();
+    assert_eq!(start.len(), const_noise_maps(&g.synthesis).len());
+    let mut changed = 0.0f64;
+    for _ in 0..cfg.steps {
+        inv.step().unwrap();
+        for n in inv.noises().unwrap() {
+            let k = n.len() as f64;
+            let mean = n.iter().sum::<f64>() / k;
+            let var = n.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / k;
+            assert!(
+                mean.abs() < 1e-4 && (var - 1.0).abs() < 1e-3,
+                "mean {mean}, var {var}"
+            );
+        }
+    }
+    for (a, b) in start.iter().zip(&inv.noises().unwrap()) {
+        let rms =
+            (a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>() / a.len() as f64).sqrt();
+        changed = changed.max(rms);
+    }
+    let fit = inv.finish().unwrap();
+    eprintln!(
+        "3D, noise optimised: observed distance {:.3e} → {:.3e}; largest RMS noise change {changed:.3e}; \
+         noise regulariser {:.3e} → {:.3e}",
+        fit.distance_before,
+        fit.distance_after,
+        fit.history[0].noise,
+        fit.history.last().unwrap().noise
+    );
+    assert!(fit.noise_optimized);
+    assert!(changed > 1e-2, "the noise maps did not move: {changed}");
+    assert!(fit.history.iter().all(|r| r.noise > 0.0));
+    assert!(fit.distance_after < 0.7 * fit.distance_before);
+    assert!(fit.history.last().unwrap().data < fit.history[0].data);
+    assert_eq!(fit.mesh.num_vertices(), mesh.num_vertices());
+
+    // Without the option the fixed buffers are kept and reported.
+    let fixed = invert_points(
+        &g,
+        &norm,
+        layout,
+        &template,
+        &front,
+        &PointsConfig {
+            steps: 2,
+            optimize_noise: false,
+            ..cfg.clone()
+        },
+        &d,
+    )
+    .unwrap();
+    assert!(!fixed.noise_optimized);
+    let buffers: Vec<Vec<f64>> = const_noise_maps(&g.synthesis)
+        .into_iter()
+        .map(|t| to_f64_vec(t).unwrap())
+        .collect();
+    assert_eq!(fixed.noises, buffers);
+    assert!(fixed.history.iter().all(|r| r.noise == 0.0));
+}
+
 /// Mean error of the plain template (no offsets) on the unobserved vertices.
 fn template_error(mesh: &hc_geom::TriMesh, truth: &[Vec3]) -> f64 {
     let (mut s, mut n) = (0.0, 0);
@@ -281,6 +495,10 @@ fn region_transfer_takes_the_region_from_one_fit_and_the_rest_from_the_other() {
     let m = blend_regions(&a, &b, &region).unwrap();
     assert_eq!(m, vec![1.0, -1.0, -1.0, 4.0, 10.0, -1.0, -1.0, 40.0]);
     assert!(blend_regions(&a, &b[..4], &region).is_err());
+    // One weight per value (a UV mask split into the training layout's halves).
+    let per_value = vec![0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 1.0];
+    let m = blend_regions(&a, &b, &per_value).unwrap();
+    assert_eq!(m, vec![-1.0, -1.0, -1.0, -1.0, 10.0, 20.0, -1.0, 40.0]);
 
     // Two heads from known latents; the scalp (right) half of the first, the rest of the
     // second: the transfer is close to that composite of the two ground truths.
