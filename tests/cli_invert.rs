@@ -201,10 +201,18 @@ fn invert_a_map_and_a_point_cloud_with_a_tiny_run() {
         "--prior",
         "1e-8",
         "--optimize-noise",
+        "--w-plus",
     ];
     args.extend(common);
     let sum = ok(&headcraft(&args));
     assert_eq!(sum["noise_optimized"], true);
+    assert_eq!(sum["space"], "wplus");
+    let latent = hc_geom::io::read_npy_f32(out_pts.join("latent.npy")).unwrap();
+    assert!(
+        latent.shape()[0] > 1 && latent.shape()[1] == 8,
+        "{:?}",
+        latent.shape()
+    );
     let loss = std::fs::read_to_string(out_pts.join("loss.csv")).unwrap();
     assert!(loss.starts_with("step,total,data,prior,noise,learning_rate\n"));
     let (after, before) = (
