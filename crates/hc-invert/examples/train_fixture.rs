@@ -51,7 +51,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let untrained = Trainer::new(config.clone(), &device)?.g_ema.valid();
     let clock = std::time::Instant::now();
     let t = train_on(config, &data, &out, false, &device, &mut |p: &Progress| {
-        if p.stats.step % 100 == 0 {
+        if p.stats.step.is_multiple_of(100) {
             eprintln!("{:?}", p.stats);
         }
     })?;

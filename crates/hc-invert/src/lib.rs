@@ -8,8 +8,9 @@
 //!   partial maps;
 //! - [`points`]: inversion straight against a partial 3D point cloud through one graph
 //!   (generator → de-normalisation → training layout → UV sampler at a dense template
-//!   ([`template`]) → one-directional Chamfer or point-to-surface), with a W prior;
-//! - [`region`]: region transfer between two fitted heads.
+//!   ([`template`]) → one-directional Chamfer or point-to-surface), with a W prior and,
+//!   optionally, the noise maps optimised as in the projector;
+//! - [`region`]: region transfer between two fitted heads (HeadCraft Fig. 8, right).
 //!
 //! [`synthesis`] evaluates the generator with explicit noise maps; [`layout`] holds the graph
 //! versions of the map-format conversions. Library code takes a `&Device` (autodiff).

@@ -13,7 +13,7 @@ use crate::project::{MapTarget, ProjectConfig, Projection, project};
 /// mask split into the training layout's halves).
 pub fn blend_regions(a: &[f64], b: &[f64], region: &[f64]) -> Result<Vec<f64>> {
     let hw = region.len();
-    if hw == 0 || a.len() != b.len() || a.len() % hw != 0 {
+    if hw == 0 || a.len() != b.len() || !a.len().is_multiple_of(hw) {
         return invalid(format!(
             "maps of {} and {} values do not fit a region mask of {hw} texels",
             a.len(),

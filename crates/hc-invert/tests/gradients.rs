@@ -260,7 +260,7 @@ fn points_objective_gradient_wrt_w() {
             eps,
             ..GradCheckOptions::default()
         };
-        check_gradient(&f, &w, &o).unwrap().within(TOL).unwrap();
+        check_gradient(f, &w, &o).unwrap().within(TOL).unwrap();
         // W.r.t. the last (8²) noise map, which the data term sees through the noise
         // strength and the regulariser sees directly. With the Chamfer term only: the noise
         // path is the same graph for both terms, and the point-to-surface term's f32 closest
@@ -275,7 +275,7 @@ fn points_objective_gradient_wrt_w() {
                     .unwrap()
                     .total
             };
-            check_gradient(&f, &noises[last], &o)
+            check_gradient(f, &noises[last], &o)
                 .unwrap()
                 .within(TOL)
                 .unwrap();
