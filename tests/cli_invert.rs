@@ -372,3 +372,47 @@ fn invert_without_a_run_or_a_target_fails_cleanly() {
         "--map",
     );
 }
+
+/// The map route on hc-invert's trained fixture (16², 3 channels, trained on smooth blobs):
+/// a generated map, inverted from all texels, has `error_all` far below `error_mean_map`
+/// (the per-channel means of the run's `normalization.json`).
+#[test]
+fn invert_recovers_a_map_of_the_trained_fixture() {
+    let run = Path::new(env!("CARGO_MANIFEST_DIR")).join("crates/hc-invert/tests/data/blobs16");
+    let tmp = tempfile::tempdir().unwrap();
+    let gen_dir = tmp.path().join("gen");
+    ok(&headcraft(&[
+        "generate",
+        "--run",
+        s(&run),
+        "--count",
+        "1",
+        "--seed",
+        "4",
+        "--out",
+        s(&gen_dir),
+        "--json",
+    ]));
+    let out = tmp.path().join("inv");
+    let sum = ok(&headcraft(&[
+        "invert",
+        "--run",
+        s(&run),
+        "--map",
+        s(&gen_dir.join("map-00000.npy")),
+        "--out",
+        s(&out),
+        "--steps",
+        "150",
+        "--w-avg-samples",
+        "2000",
+        "--json",
+    ]));
+    let (all, mean) = (
+        sum["error_all"].as_f64().unwrap(),
+        sum["error_mean_map"].as_f64().unwrap(),
+    );
+    eprintln!("fixture via the CLI: error_all {all:.3e}, error_mean_map {mean:.3e}");
+    assert!(all < 0.05 * mean, "{all} vs mean map {mean}");
+    assert_eq!(sum["noise_optimized"], true);
+}
