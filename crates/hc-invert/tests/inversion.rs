@@ -473,6 +473,14 @@ fn points_inversion_optimises_the_noise_maps_and_keeps_them_normalised() {
         .collect();
     assert_eq!(fixed.noises, buffers);
     assert!(fixed.history.iter().all(|r| r.noise == 0.0));
+
+    // Bad settings are typed errors.
+    let bad = PointsConfig {
+        noise_weight: -1.0,
+        ..cfg.clone()
+    };
+    let e = invert_points(&g, &norm, layout, &template, &front, &bad, &d).unwrap_err();
+    assert!(e.to_string().contains("noise weight"), "{e}");
 }
 
 /// Mean error of the plain template (no offsets) on the unobserved vertices.
