@@ -3,6 +3,7 @@
 //! `tests/common/fixture.rs::STEPS` steps on 256 smooth random blobs (16², 3 channels),
 //! then keeps only what `checkpoint::load_generator` reads (config, normalisation,
 //! `latest.json`, `g_ema.bpk`) and prints the weights' hash and the MMD² check.
+//! `train_fixture --hash RUN_DIR` prints the weights' hash of an existing folder.
 //!
 //! Reproduce (from the workspace root, same feature set as the tests):
 //!
@@ -11,7 +12,8 @@
 //! $CARGO_TARGET_DIR/debug/examples/train_fixture crates/hc-invert/tests/data/blobs16
 //! ```
 //!
-//! then put the printed hash into `tests/common/fixture.rs::G_EMA_FNV1A`.
+//! then put the printed hash into `tests/common/fixture.rs::G_EMA_FNV1A`. Training is
+//! deterministic: a second run gave the same weights hash.
 
 #[path = "../tests/common/fixture.rs"]
 mod fixture;
@@ -38,10 +40,17 @@ fn maps_of(g: &Generator, n: usize, seed: u64) -> Vec<Vec<f64>> {
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let out = std::env::args()
-        .nth(1)
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.len() == 2 && args[0] == "--hash" {
+        // The weights hash of an existing run folder.
+        let (g, _) = checkpoint::load_generator(std::path::Path::new(&args[1]), &Device::flex())?;
+        println!("{:#018x}", fixture::weights_hash(&g));
+        return Ok(());
+    }
+    let out = args
+        .first()
         .map(PathBuf::from)
-        .ok_or("usage: train_fixture OUT_DIR")?;
+        .ok_or("usage: train_fixture OUT_DIR | train_fixture --hash RUN_DIR")?;
     if out.exists() {
         std::fs::remove_dir_all(&out)?;
     }
@@ -65,7 +74,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             std::fs::remove_file(&p)?;
         }
     }
-    let hash = fixture::fnv1a(&std::fs::read(dir.join("g_ema.bpk"))?);
+    let hash = fixture::weights_hash(&checkpoint::load_generator(&out, &Device::flex())?.0);
 
     // The learning check the test repeats: MMD² to held-out blobs.
     let nz = &data.normalization;
@@ -85,7 +94,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let before = map_mmd2(&feats, &maps_of(&untrained, 256, 11), &held_out, bw);
     println!(
         "trained {} steps in {secs:.0} s; MMD² trained {trained:.4e}, untrained {before:.4e}; \
-         g_ema.bpk FNV-1a {hash:#018x}",
+         weights hash {hash:#018x}",
         t.step
     );
     Ok(())

@@ -116,13 +116,13 @@ fn trained_generator(d: &Device) -> Generator {
     );
     let latest = checkpoint::latest(&dir).unwrap().unwrap();
     assert_eq!(latest.step, fixture::STEPS);
-    let bytes = std::fs::read(dir.join(&latest.dir).join("g_ema.bpk")).unwrap();
+    let g = checkpoint::load_generator(&dir, d).unwrap().0.no_grad();
     assert_eq!(
-        fixture::fnv1a(&bytes),
+        fixture::weights_hash(&g),
         fixture::G_EMA_FNV1A,
-        "g_ema.bpk is not the recorded fixture (re-run examples/train_fixture.rs)"
+        "g_ema.bpk does not hold the recorded weights (re-run examples/train_fixture.rs)"
     );
-    checkpoint::load_generator(&dir, d).unwrap().0.no_grad()
+    g
 }
 
 /// The issue-9 check on a trained generator (the committed fixture: 16², 3 channels,

@@ -6,8 +6,10 @@
 
 use std::path::{Path, PathBuf};
 
-use hc_gan::GeneratorConfig;
+use burn::module::{Module, ModuleVisitor, Param};
+use burn::tensor::Tensor;
 use hc_gan::train::TrainConfig;
+use hc_gan::{Generator, GeneratorConfig};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
@@ -17,7 +19,7 @@ pub const CHANNELS: usize = 3;
 /// Training steps (batch 8) of the committed fixture.
 pub const STEPS: u64 = 1500;
 /// FNV-1a 64 of the committed `g_ema.bpk` (printed by the example).
-pub const G_EMA_FNV1A: u64 = 0x440f_6de0_4e64_b884;
+pub const G_EMA_FNV1A: u64 = 0xbd0f_a662_a144_e237;
 
 /// `crates/hc-invert/tests/data/blobs16`: a run folder (`config.json`, `latest.json`,
 /// `normalization.json`, `checkpoints/step-…/g_ema.bpk`) that `checkpoint::load_generator`
@@ -87,4 +89,22 @@ pub fn fnv1a(bytes: &[u8]) -> u64 {
     bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
         (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
     })
+}
+
+/// FNV-1a over the little-endian f32 bits of every float parameter and buffer of `g`, in
+/// visiting order. (The `.bpk` file itself is not reproducible: burn records random
+/// parameter ids in it.)
+pub fn weights_hash(g: &Generator) -> u64 {
+    struct Bytes(Vec<u8>);
+    impl ModuleVisitor for Bytes {
+        fn visit_float<const D: usize>(&mut self, p: &Param<Tensor<D>>) {
+            let v = hc_gan::rng::to_f64_vec(p.val()).expect("parameter readback");
+            for x in v {
+                self.0.extend_from_slice(&(x as f32).to_le_bytes());
+            }
+        }
+    }
+    let mut b = Bytes(Vec::new());
+    g.visit(&mut b);
+    fnv1a(&b.0)
 }
