@@ -14,6 +14,11 @@ pub mod demo;
 pub mod pipeline;
 pub mod report;
 
+/// The README's Rust examples, compiled and run as doctests by `cargo test --workspace`.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;
+
 pub use hc_gan;
 pub use hc_geom;
 pub use hc_invert;

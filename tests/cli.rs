@@ -204,6 +204,10 @@ fn demo_runs_the_pipeline_and_its_report_links_resolve() {
         "2",
         "--eval-points",
         "2000",
+        "--frames",
+        "3",
+        "--inversion-steps",
+        "4",
         "--json",
     ]);
     assert!(
@@ -250,7 +254,148 @@ fn demo_runs_the_pipeline_and_its_report_links_resolve() {
             links += 1;
         }
     }
-    assert!(links >= 2 * 4 + 2 + 2 * 2 + 1, "{links} links");
+    assert!(links >= 2 * 4 + 2 + 2 * 2 + 1 + 1 + 3 + 4, "{links} links");
     let sample = hc_geom::uv::read_map_npy(out.join("samples/map-00000.npy")).unwrap();
     assert_eq!(sample.shape(), [6, 16, 16]);
+    assert!(
+        s.get("stages_pending").is_none(),
+        "every stage runs: {}",
+        s["stages_run"]
+    );
+    let stages = s["stages_run"].to_string();
+    assert!(stages.contains("animation") && stages.contains("inversion"));
+
+    // Animation: frames of one topology, a strip of one front view per frame.
+    assert_eq!(s["animation"]["frames"], 3);
+    let frames: Vec<_> = (0..3)
+        .map(|t| hc_geom::io::read_mesh(out.join(format!("animation/frame-{t:04}.ply"))).unwrap())
+        .collect();
+    assert_eq!(
+        frames[0].num_vertices() as u64,
+        s["animation"]["dense_vertices"].as_u64().unwrap()
+    );
+    for f in &frames[1..] {
+        assert_eq!(f.faces(), frames[0].faces());
+        assert_eq!(f.num_vertices(), frames[0].num_vertices());
+    }
+    assert_ne!(
+        frames[0].positions(),
+        frames[1].positions(),
+        "the head must move"
+    );
+    let strip = hc_geom::io::read_png(out.join("animation/strip.png")).unwrap();
+    let side = headcraft::demo::ANIMATION_FRAME_SIZE;
+    assert_eq!((strip.width, strip.height), (3 * side, side));
+
+    // Inversion: the UV route's completed map and finite errors; the 3D route's head.
+    let uv = &s["inversion"]["uv"];
+    assert_eq!(uv["shape"], serde_json::json!([6, 16, 16]));
+    for k in [
+        "error_observed",
+        "error_unobserved",
+        "error_all",
+        "mean_map_observed",
+        "mean_map_unobserved",
+        "mean_map_all",
+    ] {
+        assert!(uv[k].as_f64().unwrap().is_finite(), "{k}: {uv}");
+    }
+    let f = uv["observed_fraction"].as_f64().unwrap();
+    assert!((0.1..0.5).contains(&f), "observed fraction {f}");
+    let completed = hc_geom::uv::read_map_npy(out.join("inversion/uv/map.npy")).unwrap();
+    assert_eq!(completed.shape(), [6, 16, 16]);
+    assert!(completed.data.iter().all(|v| v.is_finite()));
+    let pts = &s["inversion"]["points"];
+    for k in [
+        "observed_start_mm",
+        "observed_mm",
+        "truth_bare_mm",
+        "truth_mm",
+    ] {
+        let v = pts[k].as_f64().unwrap();
+        assert!(v.is_finite() && v >= 0.0, "{k}: {pts}");
+    }
+    let head = hc_geom::io::read_mesh(out.join("inversion/points/mesh.obj")).unwrap();
+    let template = hc_geom::io::read_mesh(out.join("inversion/points/template.obj")).unwrap();
+    assert_eq!(head.faces(), template.faces());
+
+    report_screenshot_shows_the_figures(&out);
+}
+
+/// The report in a headless Chromium (`HEADCRAFT_CHROMIUM`, else `/usr/bin/chromium`):
+/// the screenshot must show the figures — many non-white pixels in many colours, which a
+/// page of broken images (alt text and frames on white) does not have. Skipped with a
+/// message when no browser is found, unless `HEADCRAFT_REQUIRE_BROWSER=1`.
+fn report_screenshot_shows_the_figures(out: &Path) {
+    let browser = std::env::var_os("HEADCRAFT_CHROMIUM")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| "/usr/bin/chromium".into());
+    if !browser.is_file() {
+        assert_ne!(
+            std::env::var("HEADCRAFT_REQUIRE_BROWSER").as_deref(),
+            Ok("1"),
+            "HEADCRAFT_REQUIRE_BROWSER=1 but no browser at {}",
+            browser.display()
+        );
+        eprintln!(
+            "skipping the report screenshot: no Chromium at {} (set HEADCRAFT_CHROMIUM)",
+            browser.display()
+        );
+        return;
+    }
+    let profile = tempfile::tempdir().unwrap();
+    let png = out.join("report-screenshot.png");
+    let index = out.canonicalize().unwrap().join("index.html");
+    let run = std::process::Command::new(&browser)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--hide-scrollbars",
+        ])
+        .arg(format!("--user-data-dir={}", profile.path().display()))
+        .arg("--window-size=1280,4000")
+        .arg(format!("--screenshot={}", png.display()))
+        .arg(format!("file://{}", index.display()))
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success() && png.is_file(),
+        "{} failed: {}",
+        browser.display(),
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let (filled, colours) = screenshot_content(&hc_geom::io::read_png(&png).unwrap());
+    assert!(
+        // Measured on a tiny demo: 10 % and 10,413 colours; with every src= broken by
+        // hand, 3.6 % (alt text, frames, tables) and 552 colours.
+        filled > 0.06 && colours > 2000,
+        "the screenshot shows no figures: {:.1}% non-white pixels, {colours} colours",
+        100.0 * filled
+    );
+}
+
+/// Fraction of pixels that are not (near) white, and the number of distinct RGB colours.
+fn screenshot_content(im: &hc_geom::io::Image) -> (f64, usize) {
+    let c = im.channels as usize;
+    let n = (im.width * im.height) as usize;
+    let mut colours = std::collections::HashSet::new();
+    let mut filled = 0usize;
+    for px in im.data.chunks(c) {
+        let rgb = if c >= 3 {
+            [px[0], px[1], px[2]]
+        } else {
+            [px[0]; 3]
+        };
+        if rgb.iter().any(|&v| v < 245) {
+            filled += 1;
+        }
+        colours.insert(rgb);
+    }
+    (filled as f64 / n as f64, colours.len())
 }

@@ -148,6 +148,12 @@ impl Report for InvertSummary {
 }
 
 pub fn run(args: &InvertArgs) -> anyhow::Result<()> {
+    invert(args)?.print(args.json)
+}
+
+/// Everything `headcraft invert` does but printing: the fit, its outputs and
+/// `summary.json` in `args.out`; returns the summary (the demo calls this).
+pub fn invert(args: &InvertArgs) -> anyhow::Result<InvertSummary> {
     if args.steps == 0 {
         bail!("--steps must be positive");
     }
@@ -196,7 +202,7 @@ pub fn run(args: &InvertArgs) -> anyhow::Result<()> {
     };
     let text = serde_json::to_string_pretty(&summary)?;
     write_atomic(args.out.join("summary.json"), text.as_bytes())?;
-    summary.print(args.json)
+    Ok(summary)
 }
 
 fn read_template(path: &Path, device: &Device) -> anyhow::Result<UvTemplate> {
@@ -227,7 +233,7 @@ fn read_mask(path: &Path, c: usize, r: usize) -> anyhow::Result<(usize, Vec<f64>
     ))
 }
 
-fn mse(a: &[f64], b: &[f64], keep: impl Fn(usize) -> bool) -> f64 {
+pub(crate) fn mse(a: &[f64], b: &[f64], keep: impl Fn(usize) -> bool) -> f64 {
     let (mut s, mut n) = (0.0, 0usize);
     for i in 0..a.len() {
         if keep(i) {
@@ -254,7 +260,7 @@ fn write_csv(path: &Path, header: &str, rows: impl Iterator<Item = String>) -> a
     Ok(())
 }
 
-fn write_render(path: &Path, mesh: &TriMesh) -> anyhow::Result<()> {
+pub(crate) fn write_render(path: &Path, mesh: &TriMesh) -> anyhow::Result<()> {
     let views = [
         OrthoView::looking(-Vec3::Z, 256),
         OrthoView::looking(Vec3::X, 256),
@@ -423,7 +429,7 @@ fn invert_map(
 }
 
 /// The dataset's mean map `[C·R·R]` (raw units) and where it came from.
-fn mean_map(
+pub(crate) fn mean_map(
     data: Option<&Path>,
     norm: &Normalization,
     c: usize,

@@ -4,7 +4,7 @@
 mod eval;
 mod fit;
 mod gan;
-mod invert;
+pub(crate) mod invert;
 mod mesh;
 mod output;
 mod register;

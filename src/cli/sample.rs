@@ -9,7 +9,7 @@ use hc_gan::checkpoint::load_generator;
 use hc_gan::dataset::{Normalization, list_maps, read_map};
 use hc_gan::latent::{draw_latents, lerp, map_latents, nearest_by_l2, slerp, synthesize_w};
 use hc_gan::train::run::normalization_path;
-use hc_geom::io::{PlyEncoding, write_atomic, write_npy, write_ply};
+use hc_geom::io::write_atomic;
 use hc_geom::subdiv::SubdivisionParams;
 use hc_geom::uv::{UvMap, read_map as read_uv_map};
 use hc_optim::detail::animate::read_expression_sequence;
@@ -525,22 +525,15 @@ pub fn animate(args: &AnimateArgs) -> anyhow::Result<()> {
 
     let staging = staging_dir(&args.out)?;
     let run = || -> anyhow::Result<Vec<PathBuf>> {
-        let mut meshes = Vec::new();
-        for (t, e) in sequence.iter().enumerate() {
-            let mut p = base.clone();
-            p.expression = e.clone();
-            let posed = detailed.pose(&coarse_vertices(&head, &p, &device)?)?;
-            let mesh = detailed.mesh(posed)?;
-            write_ply(
-                staging.join(format!("frame-{t:04}.ply")),
-                &mesh,
-                PlyEncoding::BinaryLittleEndian,
-            )?;
-            meshes.push(mesh);
-        }
-        let flat: Vec<f64> = sequence.iter().flatten().copied().collect();
-        let arr = ndarray::ArrayD::from_shape_vec(vec![sequence.len(), dims.expression], flat)?;
-        write_npy(staging.join("expressions.npy"), &arr)?;
+        let meshes = crate::pipeline::sample::write_animation_frames(
+            &staging,
+            &head,
+            &detailed,
+            &base,
+            &sequence,
+            &device,
+            &mut |_| {},
+        )?;
         let mut files = write_animation_previews(&staging, &meshes, args.detail.size, args.gif)?;
         files.extend(crate::pipeline::sample::write_previews(
             &staging,

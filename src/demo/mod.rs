@@ -5,11 +5,14 @@
 //! with the paper's losses (`register`) → UV offset maps in the head's face/scalp layout
 //! and their 6-channel training samples → a short StyleGAN2 run on them (`train`) → new
 //! maps sampled from it (`generate`) → detailed heads on random identities (`sample`), with
-//! the PCA and template-only baselines → Table 1 against held-out scans (`eval`) → one
-//! folder with an `index.html` report. Animation and inversion join next; `summary.json`
-//! lists what ran.
+//! the PCA and template-only baselines → one sampled head animated through an expression
+//! sequence (`animate`) → partial observations completed by inverting the generator, a UV
+//! map seen on 30% of its texels and the front half of a held-out scan (`invert`) → Table 1
+//! against held-out scans (`eval`) → one folder with an `index.html` report;
+//! `summary.json` lists what ran.
 
 mod heads;
+mod inversion;
 mod report;
 
 use std::path::{Path, PathBuf};
@@ -19,6 +22,7 @@ use clap::{Args, ValueEnum};
 use hc_gan::GeneratorConfig;
 use hc_gan::dataset::MapDataset;
 use hc_gan::train::{Progress, TrainConfig, generate, train_on, write_maps};
+use hc_geom::TriMesh;
 use hc_geom::subdiv::SubdivisionParams;
 use hc_optim::register::{RegistrationConfig, StageConfig};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -72,6 +76,15 @@ pub struct DemoArgs {
     /// Points sampled per mesh for the evaluation metrics (HeadCraft: 10,000).
     #[arg(long, default_value_t = 10_000)]
     pub eval_points: usize,
+    /// Frames of the animated head (default: 8 fast, 24 paper).
+    #[arg(long)]
+    pub frames: Option<usize>,
+    /// Optimisation steps of each inversion (default: 100 fast, 1000 paper).
+    #[arg(long)]
+    pub inversion_steps: Option<usize>,
+    /// Skip the 3D inversion route (partial scan → head).
+    #[arg(long)]
+    pub no_point_inversion: bool,
     /// Seed of every random choice.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -94,6 +107,9 @@ pub struct DemoSettings {
     pub gan_kimg: f64,
     pub samples: usize,
     pub eval_points: usize,
+    pub frames: usize,
+    pub inversion_steps: usize,
+    pub point_inversion: bool,
     pub seed: u64,
 }
 
@@ -120,13 +136,26 @@ impl DemoArgs {
             gan_kimg: self.gan_kimg.unwrap_or(if paper { 2000.0 } else { 2.0 }),
             samples: self.samples,
             eval_points: self.eval_points,
+            frames: self.frames.unwrap_or(if paper { 24 } else { 8 }),
+            inversion_steps: self
+                .inversion_steps
+                .unwrap_or(if paper { 1000 } else { 100 }),
+            point_inversion: !self.no_point_inversion,
             seed: self.seed,
         };
         if matches!(s.subdivision, SubdivisionParams::Uniform { levels } if levels > 3) {
             anyhow::bail!("--dense-levels must be at most 3");
         }
-        if s.subjects == 0 || s.samples == 0 || s.eval_points == 0 {
-            anyhow::bail!("--subjects, --samples and --eval-points must be positive");
+        if s.subjects == 0
+            || s.samples == 0
+            || s.eval_points == 0
+            || s.frames == 0
+            || s.inversion_steps == 0
+        {
+            anyhow::bail!(
+                "--subjects, --samples, --eval-points, --frames and --inversion-steps must be \
+                 positive"
+            );
         }
         if !(s.gan_resolution.is_power_of_two() && (8..=1024).contains(&s.gan_resolution)) {
             anyhow::bail!(
@@ -154,8 +183,9 @@ pub struct DemoSummary {
     /// Table 1 on the demo: `{method: {mmd, cov, nna, jsd}}` against the held-out scans
     /// (COV and 1-NNA in %).
     pub metrics: serde_json::Value,
+    pub animation: AnimationSummary,
+    pub inversion: inversion::InversionSummary,
     pub stages_run: Vec<&'static str>,
-    pub stages_pending: Vec<&'static str>,
     /// Every file of the report, relative to `out`.
     pub files: Vec<String>,
 }
@@ -167,6 +197,15 @@ pub struct GanSummary {
     pub steps: u64,
     pub g_loss: f64,
     pub d_loss: f64,
+    pub seconds: f64,
+}
+
+#[derive(Debug, Serialize)]
+pub struct AnimationSummary {
+    /// The GAN sample animated (its head is `heads/sample-NNNNN/`).
+    pub sample: usize,
+    pub frames: usize,
+    pub dense_vertices: usize,
     pub seconds: f64,
 }
 
@@ -199,10 +238,33 @@ impl crate::cli::Report for DemoSummary {
             self.gan.d_loss,
             self.gan.seconds
         );
+        let a = &self.animation;
         t += &format!(
-            "  report: {}\n  pending stages: {}",
-            self.out.join("index.html").display(),
-            self.stages_pending.join(", ")
+            "  animation: sample {} through {} frames ({} dense vertices) in {:.0} s\n",
+            a.sample, a.frames, a.dense_vertices, a.seconds
+        );
+        let u = &self.inversion.uv;
+        t += &format!(
+            "  inversion (UV, {:.0}% of the texels seen): MSE observed {:.3e}, unobserved \
+             {:.3e} (mean map {:.3e}) in {:.0} s\n",
+            100.0 * u.observed_fraction,
+            u.error_observed,
+            u.error_unobserved,
+            u.mean_map_unobserved,
+            u.seconds
+        );
+        if let Some(p) = &self.inversion.points {
+            t += &format!(
+                "  inversion (3D, front half of a held-out scan): {:.2} mm -> {:.2} mm to the \
+                 observed points; ground truth to the head {:.2} mm (bare head {:.2} mm) in \
+                 {:.0} s\n",
+                p.observed_start_mm, p.observed_mm, p.truth_mm, p.truth_bare_mm, p.seconds
+            );
+        }
+        t += &format!(
+            "  stages: {}\n  report: {}",
+            self.stages_run.len(),
+            self.out.join("index.html").display()
         );
         t
     }
@@ -312,6 +374,8 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         &fresh_dir(&out.join("pca_heads"))?,
         &cpu,
     )?;
+    let animation = animate(&settings, &template, &maps, c, r, out, &cpu)?;
+
     let heldout = fresh_dir(&out.join("heldout"))?;
     write_dataset(&SynthArgs {
         count: settings.subjects.max(2),
@@ -325,6 +389,25 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         json: false,
     })
     .context("synthesising the held-out set")?;
+    let inversion = inversion::run(
+        &fresh_dir(&out.join("inversion"))?,
+        &inversion::InversionOptions {
+            root: out,
+            run: &out.join("gan"),
+            maps: &maps_dir,
+            data: &data,
+            heldout: &heldout,
+            observed_fraction: 0.3,
+            map_steps: settings.inversion_steps,
+            points_steps: if settings.point_inversion {
+                settings.inversion_steps
+            } else {
+                0
+            },
+            map_scale: f64::from(hc_optim::detail::DetailConfig::default().working_scale),
+            seed: settings.seed,
+        },
+    )?;
     let eval = heads::evaluate(
         &heldout,
         &ours,
@@ -340,6 +423,8 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         registration,
         gan,
         metrics: metrics_json(&eval),
+        animation,
+        inversion,
         stages_run: vec![
             "synthetic dataset (procedural heads, multi-view scans)",
             "two-stage registration",
@@ -347,17 +432,66 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
             "StyleGAN2 training",
             "map sampling",
             "detailed heads on random identities (GAN and PCA maps, template baseline)",
+            "animation of a sampled head through an expression sequence",
+            "inversion: a UV map seen on 30% of its texels completed",
             "evaluation against held-out scans (MMD, COV, 1-NNA, JSD)",
         ],
-        stages_pending: vec!["animation", "inversion"],
         files: Vec::new(),
     };
+    if summary.inversion.points.is_some() {
+        summary.stages_run.insert(
+            summary.stages_run.len() - 1,
+            "inversion: the front half of a held-out scan completed to a head",
+        );
+    }
     summary.seconds = start.elapsed().as_secs_f64();
     summary.files = report::write_index(out, &summary)?;
     let json = serde_json::to_string_pretty(&summary)?;
     hc_geom::io::write_atomic(out.join("summary.json"), json.as_bytes())?;
     crate::cli::Report::print(&summary, args.json)
 }
+
+/// Animate sample 0's head (its map, its identity) into `out/animation/`.
+fn animate(
+    settings: &DemoSettings,
+    template: &HeadTemplate,
+    maps: &[Vec<f64>],
+    c: usize,
+    r: usize,
+    out: &Path,
+    device: &burn::tensor::Device,
+) -> anyhow::Result<AnimationSummary> {
+    let start = std::time::Instant::now();
+    let dir = fresh_dir(&out.join("animation"))?;
+    let bar = ProgressBar::new(settings.frames as u64).with_style(
+        ProgressStyle::with_template("animate {bar:40} {pos}/{len} frames [{elapsed} < {eta}]")
+            .map_err(|e| anyhow::anyhow!("progress style: {e}"))?,
+    );
+    let frames = template.animate(
+        &maps[0],
+        c,
+        r,
+        settings.seed,
+        0,
+        settings.frames,
+        2.0,
+        ANIMATION_FRAME_SIZE,
+        &dir,
+        device,
+        &mut |t| bar.set_position(t as u64 + 1),
+    );
+    bar.finish_and_clear();
+    let frames = frames.context("animating sample 0")?;
+    Ok(AnimationSummary {
+        sample: 0,
+        frames: frames.len(),
+        dense_vertices: frames.first().map_or(0, TriMesh::num_vertices),
+        seconds: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// Side of each frame of `animation/strip.png`.
+pub const ANIMATION_FRAME_SIZE: u32 = 192;
 
 /// A small StyleGAN2 (config F's structure, narrow layers) on the training samples.
 fn train_gan(settings: &DemoSettings, maps: &Path, run: &Path) -> anyhow::Result<GanSummary> {

@@ -1,5 +1,6 @@
-//! The demo's `index.html`: scans beside their registrations, UV maps, loss curves and
-//! the GAN's samples, with the numbers of `summary.json` as tables. Links are relative, so
+//! The demo's `index.html`: scans beside their registrations, UV maps, loss curves, the
+//! GAN's samples, heads, the animation strip and the inversions, with the numbers of
+//! `summary.json` as tables. Links are relative, so
 //! the folder can be moved or served as it is.
 
 use std::fmt::Write as _;
@@ -23,6 +24,7 @@ pub fn write_index(out: &Path, summary: &DemoSummary) -> anyhow::Result<Vec<Stri
           img{max-width:100%;border:1px solid #ccc}\
           table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:4px 8px;text-align:right}\
           .row{display:flex;gap:1em;align-items:flex-start}.row>div{flex:1}\
+          img.px{image-rendering:pixelated;width:100%}\
           </style></head><body>\n<h1>headcraft demo</h1>\n";
     let st = &summary.settings;
     writeln!(
@@ -99,7 +101,7 @@ pub fn write_index(out: &Path, summary: &DemoSummary) -> anyhow::Result<Vec<Stri
     let grid = link("samples/preview.png".into())?;
     writeln!(
         h,
-        "<p><img src=\"{grid}\" alt=\"generated maps\"><br>maps sampled from the \
+        "<p><img class=\"px\" style=\"width:40%\" src=\"{grid}\" alt=\"generated maps\"><br>maps sampled from the \
          trained generator</p>"
     )?;
     h += "<h2>Detailed heads on random identities</h2>\n<div class=\"row\">";
@@ -118,7 +120,93 @@ pub fn write_index(out: &Path, summary: &DemoSummary) -> anyhow::Result<Vec<Stri
             "<div><img src=\"{rel}\" alt=\"PCA head {i}\"><br>PCA map {i}</div>"
         )?;
     }
-    h += "</div>\n<h2>Evaluation</h2>\n<p>Against held-out synthetic scans (their \
+    h += "</div>\n";
+    let a = &summary.animation;
+    writeln!(
+        h,
+        "<h2>Animation</h2>\n<p>GAN head {} ({} dense vertices) through {} frames of a \
+         generated expression sequence; the detail, built on the neutral head, is carried \
+         by every frame's pose. Frames: <code>animation/frame-NNNN.ply</code>.</p>",
+        a.sample, a.dense_vertices, a.frames
+    )?;
+    let strip = link("animation/strip.png".into())?;
+    writeln!(
+        h,
+        "<p><img src=\"{strip}\" alt=\"animation strip\"><br>front views, one per frame</p>"
+    )?;
+    let u = &summary.inversion.uv;
+    writeln!(
+        h,
+        "<h2>Inversion</h2>\n<h3>UV route</h3>\n<p>The training map <code>{}</code> seen on \
+         {:.0}% of its texels (seeded at random, every channel), completed by projecting it \
+         into the generator ({} steps, W, noise maps optimised).</p>",
+        u.target,
+        100.0 * u.observed_fraction,
+        u.steps
+    )?;
+    let cmp = link("inversion/uv/comparison.png".into())?;
+    let render = link("inversion/uv/render.png".into())?;
+    let loss = link("inversion/uv/loss.png".into())?;
+    writeln!(
+        h,
+        "<div class=\"row\"><div><img class=\"px\" src=\"{cmp}\" alt=\"observed, completed, truth, mean\">\
+         <br>rows: observed texels (black: unseen), completed, the full map, the mean map; \
+         one column per channel</div><div><img src=\"{render}\" alt=\"completed head\"><br>\
+         the completed map on the coarse head (front, side, back)</div><div><img \
+         src=\"{loss}\" alt=\"inversion loss\"><br>objective per step (log scale)</div></div>"
+    )?;
+    writeln!(
+        h,
+        "<table><tr><th>MSE (working units²)</th><th>observed</th><th>unobserved</th>\
+         <th>all</th></tr>\n<tr><td>completed</td><td>{:.3e}</td><td>{:.3e}</td><td>{:.3e}</td></tr>\n\
+         <tr><td>mean map</td><td>{:.3e}</td><td>{:.3e}</td><td>{:.3e}</td></tr></table>",
+        u.error_observed,
+        u.error_unobserved,
+        u.error_all,
+        u.mean_map_observed,
+        u.mean_map_unobserved,
+        u.mean_map_all
+    )?;
+    if let Some(p) = &summary.inversion.points {
+        writeln!(
+            h,
+            "<h3>3D route</h3>\n<p>The front half of the held-out scan <code>{}</code> ({} \
+             points) fitted by the generator's head on that subject's coarse head ({} steps, \
+             point-to-surface + W prior).</p>",
+            p.scan, p.observed_points, p.steps
+        )?;
+        h += "<div class=\"row\">";
+        for (rel, caption) in [
+            (
+                "inversion/points/observed.png",
+                "observed: the scan's front half",
+            ),
+            ("inversion/points/render.png", "completed head"),
+            (
+                "inversion/points/truth.png",
+                "ground truth (displaced head)",
+            ),
+            (
+                "inversion/points/loss.png",
+                "objective per step (log scale)",
+            ),
+        ] {
+            let rel = link(rel.into())?;
+            writeln!(
+                h,
+                "<div><img src=\"{rel}\" alt=\"{caption}\"><br>{caption}</div>"
+            )?;
+        }
+        writeln!(
+            h,
+            "</div>\n<table><tr><th>mean distance (mm)</th><th>start (w_avg / bare head)</th>\
+             <th>fitted</th></tr>\n<tr><td>observed points → head</td><td>{:.3}</td>\
+             <td>{:.3}</td></tr>\n<tr><td>ground truth → head</td><td>{:.3}</td><td>{:.3}</td>\
+             </tr></table>",
+            p.observed_start_mm, p.observed_mm, p.truth_bare_mm, p.truth_mm
+        )?;
+    }
+    h += "<h2>Evaluation</h2>\n<p>Against held-out synthetic scans (their \
           ground-truth displaced heads); PointFlow's definitions, clouds in the reference \
           set's unit sphere.</p>\n<table><tr><th>method</th><th>MMD-CD ↓</th>\
           <th>COV % ↑</th><th>1-NNA % (50 best)</th><th>JSD ↓</th></tr>\n";
@@ -140,9 +228,13 @@ pub fn write_index(out: &Path, summary: &DemoSummary) -> anyhow::Result<Vec<Stri
     writeln!(h, "<p><img src=\"{fig}\" alt=\"metrics\"></p>")?;
     writeln!(
         h,
-        "<h2>Pending</h2>\n<p>{}</p>\n<p>Numbers: <a href=\"summary.json\">summary.json</a>.\
+        "<h2>Stages</h2>\n<ol>{}</ol>\n<p>Numbers: <a href=\"summary.json\">summary.json</a>.\
          </p>\n</body></html>",
-        summary.stages_pending.join(", ")
+        summary
+            .stages_run
+            .iter()
+            .map(|s| format!("<li>{s}</li>"))
+            .collect::<String>()
     )?;
     hc_geom::io::write_atomic(out.join("index.html"), h.as_bytes())?;
     files.push("index.html".into());

@@ -8,12 +8,12 @@ use burn::tensor::Device;
 use hc_geom::TriMesh;
 use hc_geom::subdiv::SubdivisionParams;
 use hc_geom::uv::UvMap;
-use hc_optim::detail::{DenseTemplate, DetailConfig};
+use hc_optim::detail::{DenseTemplate, DetailConfig, DetailedHead, expression_sequence};
 
 use super::baseline::identity_seed;
 use super::sample::{
     LoadedHead, PreviewOptions, TemplateSpec, coarse_vertices, load_head, map_scale, sample_params,
-    write_sample,
+    write_animation_frames, write_animation_previews, write_sample,
 };
 
 /// Detailed heads (`[count]`) and their pre-smoothed templates (the template-only
@@ -108,5 +108,54 @@ impl HeadTemplate {
             heads.templates.push(head.mesh(head.neutral.clone())?);
         }
         Ok(heads)
+    }
+
+    /// Animate the head of `map` (`[C·R·R]`, as in [`HeadTemplate::apply`]) on identity
+    /// `identity_seed(seed, index)` (sample `index` of `apply`) through a generated
+    /// expression sequence of `frames` frames (`expression_sequence`, ±`amplitude`), as
+    /// `headcraft animate` does: the detail is built on the neutral head and carried by
+    /// every frame's pose. Writes `frame-TTTT.ply`, `expressions.npy` and `strip.png` (front
+    /// metallic views of `size`² side by side) into `out`; `on_frame(t)` after each frame.
+    #[allow(clippy::too_many_arguments)]
+    pub fn animate(
+        &self,
+        map: &[f64],
+        channels: usize,
+        resolution: usize,
+        seed: u64,
+        index: usize,
+        frames: usize,
+        amplitude: f64,
+        size: u32,
+        out: &Path,
+        device: &Device,
+        on_frame: &mut dyn FnMut(usize),
+    ) -> anyhow::Result<Vec<TriMesh>> {
+        let Some(model) = &self.head.model else {
+            anyhow::bail!(
+                "{}: animation needs the procedural head's parametric model",
+                self.head.description
+            );
+        };
+        let dims = hc_optim::head::HeadModel::dims(model);
+        let map = UvMap::new(
+            channels,
+            resolution,
+            resolution,
+            map.iter().map(|&v| v as f32).collect(),
+        )?;
+        let seed_i = identity_seed(seed, index);
+        let base = sample_params(&self.head, None, false, true, seed_i)?;
+        let mut neutral = base.clone();
+        neutral.expression.iter_mut().for_each(|x| *x = 0.0);
+        let coarse = coarse_vertices(&self.head, &neutral, device)?;
+        let scale = map_scale(&map, None, self.config.working_scale);
+        let detailed = DetailedHead::new(self.dense.clone(), &coarse, &map, scale, &self.config)?;
+        let sequence = expression_sequence(dims.expression, frames, amplitude, seed_i);
+        let meshes = write_animation_frames(
+            out, &self.head, &detailed, &base, &sequence, device, on_frame,
+        )?;
+        write_animation_previews(out, &meshes, size, false)?;
+        Ok(meshes)
     }
 }

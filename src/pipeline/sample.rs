@@ -353,6 +353,39 @@ pub fn sample_params(
     Ok(ParamValues::zeros(dims))
 }
 
+/// The frames of `detailed` posed by `base` with each expression of `sequence`
+/// (`[T][E]`): `frame-TTTT.ply` per frame and `expressions.npy` `[T, E]` into `dir`;
+/// `on_frame(t)` after each. Returns the frames (one topology: the dense template's).
+pub fn write_animation_frames(
+    dir: &Path,
+    head: &LoadedHead,
+    detailed: &DetailedHead,
+    base: &ParamValues,
+    sequence: &[Vec<f64>],
+    device: &Device,
+    on_frame: &mut dyn FnMut(usize),
+) -> anyhow::Result<Vec<TriMesh>> {
+    let mut meshes = Vec::with_capacity(sequence.len());
+    for (t, e) in sequence.iter().enumerate() {
+        let mut p = base.clone();
+        p.expression = e.clone();
+        let posed = detailed.pose(&coarse_vertices(head, &p, device)?)?;
+        let mesh = detailed.mesh(posed)?;
+        write_ply(
+            dir.join(format!("frame-{t:04}.ply")),
+            &mesh,
+            PlyEncoding::BinaryLittleEndian,
+        )?;
+        meshes.push(mesh);
+        on_frame(t);
+    }
+    let width = sequence.first().map_or(0, Vec::len);
+    let flat: Vec<f64> = sequence.iter().flatten().copied().collect();
+    let arr = ndarray::ArrayD::from_shape_vec(vec![sequence.len(), width], flat)?;
+    hc_geom::io::write_npy(dir.join("expressions.npy"), &arr)?;
+    Ok(meshes)
+}
+
 /// Front views of `frames` side by side (`strip.png`) and, with `gif`, an animated GIF
 /// (`animation.gif`, 10 fps) into `dir`.
 pub fn write_animation_previews(

@@ -1,0 +1,348 @@
+//! The demo's inversion stage: the trained generator completes partial observations
+//! through `headcraft invert` ([`crate::cli::invert::invert`]), on both of its routes.
+//!
+//! * UV route: a training map observed on a seeded random `observed_fraction` of its
+//!   texels (the mask `[1, R, R]` covers every channel) → the projector's completed map.
+//!   Scored by the MSE (data units) on the observed texels, the unobserved ones and all,
+//!   against the per-texel mean of the training maps as the trivial completion.
+//! * 3D route: the front half (`z` above the centre of its bounding box) of a held-out
+//!   synthetic scan → `invert_points` on that subject's ground-truth coarse head (its
+//!   `flame.ply` in the template's UV layout) → the completed head, scored by the mean
+//!   distance from the observed points and from the ground-truth displaced head (all of
+//!   it, back and hair included) to the surface, against the bare coarse head.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use glam::Vec3;
+use hc_gan::dataset::{Normalization, list_maps, read_map};
+use hc_gan::train::run::{normalization_path, write_grid_png_values};
+use hc_geom::TriMesh;
+use hc_geom::io::{PlyEncoding, read_mesh, write_mesh, write_npy, write_ply};
+use hc_invert::points::mean_point_distance;
+use indicatif::{ProgressBar, ProgressStyle};
+use ndarray::{ArrayD, IxDyn};
+use rand::{Rng, SeedableRng, rngs::StdRng};
+use serde::Serialize;
+
+use crate::cli::invert::{InvertArgs, LossArg, TermArg, invert, mean_map, mse, write_render};
+use crate::report::{Series, line_plot_png};
+
+/// What the inversion stage reports.
+#[derive(Debug, Serialize)]
+pub struct InversionSummary {
+    pub uv: UvInversion,
+    /// The 3D route (absent when `points_steps` is 0).
+    pub points: Option<PointsInversion>,
+}
+
+/// The UV route's numbers (MSE in the maps' units: working units, 120 per FLAME metre).
+#[derive(Debug, Serialize)]
+pub struct UvInversion {
+    /// The observed map, relative to the demo folder.
+    pub target: String,
+    pub observed_fraction: f64,
+    pub steps: usize,
+    /// `[C, R, R]` of the completed map.
+    pub shape: [usize; 3],
+    pub error_observed: f64,
+    pub error_unobserved: f64,
+    pub error_all: f64,
+    pub mean_map_observed: f64,
+    pub mean_map_unobserved: f64,
+    pub mean_map_all: f64,
+    pub final_loss: f64,
+    pub seconds: f64,
+}
+
+/// The 3D route's numbers (mean point-to-surface distances, mm).
+#[derive(Debug, Serialize)]
+pub struct PointsInversion {
+    /// The held-out scan, relative to the demo folder.
+    pub scan: String,
+    pub observed_points: usize,
+    pub steps: usize,
+    /// Observed points → the head at `w_avg` / the fitted head.
+    pub observed_start_mm: f64,
+    pub observed_mm: f64,
+    /// Ground-truth displaced head (every vertex) → the bare coarse head / the fitted head.
+    pub truth_bare_mm: f64,
+    pub truth_mm: f64,
+    pub final_loss: f64,
+    pub seconds: f64,
+}
+
+/// Settings of the stage.
+pub struct InversionOptions<'a> {
+    /// The demo folder (paths in the summary are relative to it).
+    pub root: &'a Path,
+    /// The trained run.
+    pub run: &'a Path,
+    /// The training maps (the UV target is the first; the mean map is theirs).
+    pub maps: &'a Path,
+    /// The synthetic dataset's folder (its `template.obj`: the coarse head with UVs).
+    pub data: &'a Path,
+    /// The held-out synthetic set (the 3D route's scan).
+    pub heldout: &'a Path,
+    pub observed_fraction: f64,
+    pub map_steps: usize,
+    /// 0: skip the 3D route.
+    pub points_steps: usize,
+    /// Map units per template unit.
+    pub map_scale: f64,
+    pub seed: u64,
+}
+
+/// Run both routes into `out` (`out/uv/`, `out/points/`).
+pub fn run(out: &Path, o: &InversionOptions) -> anyhow::Result<InversionSummary> {
+    let uv = uv_route(&out.join("uv"), o).context("inversion, UV route")?;
+    let points = if o.points_steps > 0 {
+        Some(points_route(&out.join("points"), o).context("inversion, 3D route")?)
+    } else {
+        None
+    };
+    Ok(InversionSummary { uv, points })
+}
+
+fn spinner(what: &str) -> anyhow::Result<ProgressBar> {
+    let bar = ProgressBar::new_spinner().with_style(
+        ProgressStyle::with_template("invert {spinner} {msg} [{elapsed}]")
+            .map_err(|e| anyhow::anyhow!("progress style: {e}"))?,
+    );
+    bar.set_message(what.to_string());
+    bar.enable_steady_tick(std::time::Duration::from_millis(200));
+    Ok(bar)
+}
+
+fn args(o: &InversionOptions, out: &Path, steps: usize) -> InvertArgs {
+    InvertArgs {
+        run: o.run.to_path_buf(),
+        map: None,
+        mask: None,
+        points: None,
+        template: None,
+        map_scale: o.map_scale,
+        out: out.to_path_buf(),
+        steps,
+        w_plus: false,
+        fixed_noise: false,
+        loss: LossArg::L2,
+        lr: 0.1,
+        term: TermArg::Surface,
+        max_dist2: None,
+        prior: 1e-3,
+        data: None,
+        w_avg_samples: 10_000,
+        seed: o.seed,
+        json: false,
+    }
+}
+
+fn relative(root: &Path, p: &Path) -> String {
+    p.strip_prefix(root).unwrap_or(p).display().to_string()
+}
+
+fn write_f32(path: &Path, shape: &[usize], v: impl Iterator<Item = f64>) -> anyhow::Result<()> {
+    let a = ArrayD::from_shape_vec(IxDyn(shape), v.map(|x| x as f32).collect())?;
+    write_npy(path, &a)?;
+    Ok(())
+}
+
+/// `loss.csv`'s `total` column as `loss.png` (log scale).
+fn plot_loss(dir: &Path) -> anyhow::Result<()> {
+    let csv = dir.join("loss.csv");
+    let text =
+        std::fs::read_to_string(&csv).with_context(|| format!("reading {}", csv.display()))?;
+    let total: Vec<f64> = text
+        .lines()
+        .skip(1)
+        .filter_map(|l| l.split(',').nth(1)?.parse().ok())
+        .collect();
+    line_plot_png(
+        dir.join("loss.png"),
+        &[Series {
+            values: &total,
+            rgb: [200, 40, 40],
+        }],
+        400,
+        200,
+        true,
+    )?;
+    Ok(())
+}
+
+fn uv_route(out: &Path, o: &InversionOptions) -> anyhow::Result<UvInversion> {
+    let start = std::time::Instant::now();
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let files = list_maps(o.maps)?;
+    let source = files
+        .first()
+        .with_context(|| format!("{}: no training maps", o.maps.display()))?;
+    let (c, h, w, truth) = read_map(source)?;
+    if h != w {
+        bail!("{}: map is [{c}, {h}, {w}], not square", source.display());
+    }
+    let (r, hw) = (h, h * w);
+    let mut rng = StdRng::seed_from_u64(o.seed ^ 0x1a7e_5eed);
+    let mut mask: Vec<bool> = (0..hw)
+        .map(|_| rng.random::<f64>() < o.observed_fraction)
+        .collect();
+    if !mask.iter().any(|&m| m) {
+        mask[0] = true;
+    }
+    let target = out.join("target.npy");
+    write_f32(&target, &[c, r, r], truth.iter().copied())?;
+    let mask_path = out.join("mask.npy");
+    write_f32(
+        &mask_path,
+        &[1, r, r],
+        mask.iter().map(|&m| f64::from(u8::from(m))),
+    )?;
+    let bar = spinner(&format!(
+        "UV route: {:.0}% of a training map's texels, {} steps",
+        100.0 * o.observed_fraction,
+        o.map_steps
+    ))?;
+    let summary = invert(&InvertArgs {
+        map: Some(target),
+        mask: Some(mask_path),
+        template: Some(o.data.join("template.obj")),
+        data: Some(o.maps.to_path_buf()),
+        ..args(o, out, o.map_steps)
+    });
+    bar.finish_and_clear();
+    let summary = summary?;
+    let (cc, ch, cw, completed) = read_map(&out.join("map.npy"))?;
+    if (cc, ch, cw) != (c, r, r) {
+        bail!("the completed map is [{cc}, {ch}, {cw}], the target [{c}, {r}, {r}]");
+    }
+    let norm = Normalization::load(&normalization_path(o.run))?;
+    let (mean, _) = mean_map(Some(o.maps), &norm, c, r)?;
+    let seen = |i: usize| mask[i % hw];
+    let fraction = mask.iter().filter(|&&m| m).count() as f64 / hw as f64;
+    // Observed | completed | truth | mean map, one row each.
+    let shown: Vec<f64> = (0..c * hw)
+        .map(|i| if seen(i) { truth[i] } else { f64::NAN })
+        .chain(completed.iter().copied())
+        .chain(truth.iter().copied())
+        .chain(mean.iter().copied())
+        .collect();
+    write_grid_png_values(&shown, 4, c, r, &out.join("comparison.png"))?;
+    plot_loss(out)?;
+    Ok(UvInversion {
+        target: relative(o.root, source),
+        observed_fraction: fraction,
+        steps: o.map_steps,
+        shape: [c, r, r],
+        error_observed: mse(&completed, &truth, seen),
+        error_unobserved: mse(&completed, &truth, |i| !seen(i)),
+        error_all: mse(&completed, &truth, |_| true),
+        mean_map_observed: mse(&mean, &truth, seen),
+        mean_map_unobserved: mse(&mean, &truth, |i| !seen(i)),
+        mean_map_all: mse(&mean, &truth, |_| true),
+        final_loss: summary.final_loss,
+        seconds: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// The first `<subject>/<expression>/` leaf of `root` holding a `scan.ply` (sorted).
+fn first_scan(root: &Path) -> anyhow::Result<PathBuf> {
+    let sorted = |d: &Path| -> anyhow::Result<Vec<PathBuf>> {
+        let mut v: Vec<PathBuf> = std::fs::read_dir(d)
+            .with_context(|| format!("reading {}", d.display()))?
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| p.is_dir())
+            .collect();
+        v.sort();
+        Ok(v)
+    };
+    for subject in sorted(root)? {
+        for leaf in sorted(&subject)? {
+            if leaf.join("scan.ply").is_file() {
+                return Ok(leaf);
+            }
+        }
+    }
+    bail!(
+        "{}: no scan.ply under <subject>/<expression>/",
+        root.display()
+    )
+}
+
+/// The faces of `mesh` whose three corners satisfy `keep`, on their own vertices.
+fn sub_mesh(mesh: &TriMesh, keep: impl Fn(Vec3) -> bool) -> anyhow::Result<TriMesh> {
+    let p = mesh.positions();
+    let mut index = vec![u32::MAX; p.len()];
+    let (mut positions, mut faces) = (Vec::new(), Vec::new());
+    for f in mesh.faces() {
+        if f.iter().all(|&v| keep(p[v as usize])) {
+            faces.push(f.map(|v| {
+                if index[v as usize] == u32::MAX {
+                    index[v as usize] = positions.len() as u32;
+                    positions.push(p[v as usize]);
+                }
+                index[v as usize]
+            }));
+        }
+    }
+    Ok(TriMesh::new(positions, faces, None)?)
+}
+
+fn points_route(out: &Path, o: &InversionOptions) -> anyhow::Result<PointsInversion> {
+    let start = std::time::Instant::now();
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let leaf = first_scan(o.heldout)?;
+    let scan = read_mesh(leaf.join("scan.ply"))?;
+    let coarse = read_mesh(leaf.join("flame.ply"))?;
+    let truth = read_mesh(leaf.join("gt_dense.ply"))?;
+    let layout_path = o.data.join("template.obj");
+    let layout = read_mesh(&layout_path)?;
+    if layout.faces() != coarse.faces() {
+        bail!(
+            "{}: the ground-truth head's faces differ from {}",
+            leaf.join("flame.ply").display(),
+            layout_path.display()
+        );
+    }
+    // The subject's coarse head in the generator's UV layout.
+    let template = coarse.with_corner_uvs(layout.corner_uvs().map(<[_]>::to_vec))?;
+    let template_path = out.join("template.obj");
+    write_mesh(&template_path, &template)?;
+    let bounds = scan.bounding_box().context("the held-out scan is empty")?;
+    let centre = 0.5 * (bounds.min.z + bounds.max.z);
+    let observed = sub_mesh(&scan, |p| p.z > centre)?;
+    if observed.num_vertices() == 0 {
+        bail!("{}: no front half", leaf.join("scan.ply").display());
+    }
+    let observed_path = out.join("observed.ply");
+    write_ply(&observed_path, &observed, PlyEncoding::BinaryLittleEndian)?;
+    write_render(&out.join("observed.png"), &observed)?;
+    write_render(&out.join("truth.png"), &truth)?;
+    let bar = spinner(&format!(
+        "3D route: front half of a held-out scan ({} points), {} steps",
+        observed.num_vertices(),
+        o.points_steps
+    ))?;
+    let summary = invert(&InvertArgs {
+        points: Some(observed_path),
+        template: Some(template_path),
+        ..args(o, out, o.points_steps)
+    });
+    bar.finish_and_clear();
+    let summary = summary?;
+    plot_loss(out)?;
+    let fitted = read_mesh(out.join("mesh.obj"))?;
+    let mm = 1e3; // FLAME metres → mm
+    Ok(PointsInversion {
+        scan: relative(o.root, &leaf.join("scan.ply")),
+        observed_points: observed.num_vertices(),
+        steps: o.points_steps,
+        observed_start_mm: mm * summary.error_observed_start.unwrap_or(f64::NAN),
+        observed_mm: mm * summary.error_observed,
+        truth_bare_mm: mm * mean_point_distance(&coarse, truth.positions())?,
+        truth_mm: mm * mean_point_distance(&fitted, truth.positions())?,
+        final_loss: summary.final_loss,
+        seconds: start.elapsed().as_secs_f64(),
+    })
+}
