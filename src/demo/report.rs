@@ -101,7 +101,7 @@ pub fn write_index(out: &Path, summary: &DemoSummary) -> anyhow::Result<Vec<Stri
     let grid = link("samples/preview.png".into())?;
     writeln!(
         h,
-        "<p><img class=\"px\" style=\"width:40%\" src=\"{grid}\" alt=\"generated maps\"><br>maps sampled from the \
+        "<p><img class=\"px\" style=\"width:25%\" src=\"{grid}\" alt=\"generated maps\"><br>maps sampled from the \
          trained generator</p>"
     )?;
     h += "<h2>Detailed heads on random identities</h2>\n<div class=\"row\">";
