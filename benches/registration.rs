@@ -2,7 +2,8 @@
 //! FLAME template (≈80K vertices; a subdivided icosphere of similar size without
 //! `../shared`) against a 100K-point scan, with everything an iteration does — both k-d
 //! searches, normals, pruned Chamfer + edge + Laplacian, backward, the Adam update.
-//! `register_stage2_step` is the same for stage 2 (offsets along fixed normals).
+//! `register_stage2_step` is the same for stage 2 (offsets along fixed normals);
+//! `register_stage1_step_cold` is stage 1 with cold nearest-neighbour searches.
 //!
 //! `cargo bench --bench registration`. Compare with `../shared/peer/registration_bench.py
 //! --variant ckdtree --subdiv 90` (81,002 vertices) run in the same session.
@@ -59,6 +60,12 @@ fn bench_registration(c: &mut Criterion) {
     let registration = Registration::new(&template, &scan, &free, &free, &config, &device).unwrap();
     let mut group = c.benchmark_group("registration");
     group.sample_size(10);
+    // The same iteration with cold nearest-neighbour searches (no warm start from the
+    // previous iteration's correspondences): the before/after of that optimisation.
+    let mut cold = registration.stage1().unwrap().with_warm_start(false);
+    group.bench_function("register_stage1_step_cold", |b| {
+        b.iter(|| black_box(cold.step().unwrap()))
+    });
     let mut stage1 = registration.stage1().unwrap();
     group.bench_function("register_stage1_step", |b| {
         b.iter(|| black_box(stage1.step().unwrap()))

@@ -12,6 +12,11 @@ use crate::mesh::TriMesh;
 
 /// Points `[N]` → `[N, 3]` float tensor of dtype `dtype`.
 pub fn points_to_tensor(points: &[Vec3], device: &Device, dtype: DType) -> Tensor<2> {
+    if dtype == DType::F32 {
+        // Straight from f32 (the f64 route below rounds back to the same values).
+        let flat: Vec<f32> = points.iter().flat_map(|p| p.to_array()).collect();
+        return Tensor::from_data(TensorData::new(flat, [points.len(), 3]), (device, dtype));
+    }
     let flat: Vec<f64> = points
         .iter()
         .flat_map(|p| [p.x as f64, p.y as f64, p.z as f64])

@@ -608,6 +608,62 @@ fn gradients_are_finite_at_zero() {
     assert!(g.iter().all(|v| v.is_finite()), "{g:?}");
 }
 
+/// The warm-started Chamfer of an optimisation loop (previous correspondences bound the
+/// searches, cut off at the pruning distance) gives bitwise the loss and the gradient of the
+/// cold one, iteration after iteration, with pruning by distance and by normals, while the
+/// moving cloud drifts (so pairs cross the cutoff both ways).
+#[test]
+fn chamfer_warm_equals_cold_over_iterations() {
+    use hc_geom::loss::ChamferTarget;
+    let d = dev();
+    let mut rng = StdRng::seed_from_u64(33);
+    let (mut a, b) = (cloud(400, &mut rng), cloud(300, &mut rng));
+    let (na, nb) = (cloud(400, &mut rng), cloud(300, &mut rng));
+    let target = ChamferTarget::new(&b, Some(&nb), &d).unwrap();
+    let mut warm = (None, None);
+    for (step, max_dist2) in [0.02, 0.02, 0.05, 0.01, 0.02, 1e9].into_iter().enumerate() {
+        let options = ChamferOptions::headcraft(max_dist2, 0.6);
+        let run = |warm: Option<&mut hc_geom::loss::Correspondences>| {
+            let x = t2(&a, &d).require_grad();
+            let cloud = ChamferCloud::single(x.clone()).with_normals(t2(&na, &d));
+            let out = match warm {
+                Some(w) => target.chamfer_warm(&cloud, &a, &options, w),
+                None => target.chamfer_at(&cloud, &a, &options),
+            }
+            .unwrap();
+            let loss = out.loss.unwrap();
+            let value = scalar(loss.clone());
+            let grad = tensor_to_f32(x.grad(&loss.backward()).unwrap()).unwrap();
+            (value, grad)
+        };
+        let (cold, cold_grad) = run(None);
+        let (hot, hot_grad) = run(Some(&mut warm));
+        assert_eq!(
+            cold.to_bits(),
+            hot.to_bits(),
+            "step {step}: {cold} vs {hot}"
+        );
+        assert_eq!(cold_grad, hot_grad, "step {step}");
+        assert!(warm.0.as_ref().is_some_and(|w| w.len() == a.len()));
+        assert!(warm.1.as_ref().is_some_and(|w| w.len() == b.len()));
+        // Drift by up to 0.05 per axis.
+        for p in &mut a {
+            *p += Vec3::new(
+                rng.random_range(-0.05..0.05),
+                rng.random_range(-0.05..0.05),
+                rng.random_range(-0.05..0.05),
+            );
+        }
+    }
+    // Without pruning the warm correspondences are the exact nearest neighbours.
+    let (fwd, bwd) = target
+        .correspondences_warm(&a, ChamferDirection::Both, &warm, None)
+        .unwrap();
+    let to_i64 = |v: Vec<u32>| v.into_iter().map(i64::from).collect::<Vec<_>>();
+    assert_eq!(to_i64(fwd.unwrap()), brute_nn(&a, &b));
+    assert_eq!(to_i64(bwd.unwrap()), brute_nn(&b, &a));
+}
+
 /// The search-backed entry points agree with brute-force correspondences.
 #[test]
 fn chamfer_target_and_surfaces_match_brute_force() {

@@ -350,6 +350,132 @@ proptest! {
     }
 }
 
+/// A pseudo-random unit-cube jitter of `v` by up to `amp` per axis (deterministic).
+fn jitter(v: Vec3, i: usize, amp: f32) -> Vec3 {
+    let h = |k: usize| {
+        let x = ((i * 3 + k) as f32 * 12.9898).sin() * 43_758.547;
+        (x - x.floor()) * 2.0 - 1.0
+    };
+    v + Vec3::new(h(0), h(1), h(2)) * amp
+}
+
+/// What a warm query must return for `q` against `cloud`: the nearest distance whenever it
+/// is below the cutoff, otherwise any point beyond `cutoff · (1 + 1e-5)`.
+fn check_warm(cloud: &[Vec3], q: Vec3, nb: Neighbor, cutoff2: Option<f32>) -> Result<(), String> {
+    let brute = brute_nearest(cloud, q);
+    let own = (cloud[nb.index as usize] - q).length_squared();
+    if own != nb.dist2 {
+        return Err(format!("dist2 {} is not the point's own {}", nb.dist2, own));
+    }
+    match cutoff2 {
+        Some(c) if brute >= c => {
+            if !close(nb.dist2, brute, 1e-6) && nb.dist2 <= c * (1.0 + 1e-5) {
+                return Err(format!(
+                    "beyond the cutoff {c}: got {} (nearest {brute})",
+                    nb.dist2
+                ));
+            }
+        }
+        _ => {
+            // Up to ties within rounding (kiddo ranks by its own rounding).
+            if !close(nb.dist2, brute, 1e-6) {
+                return Err(format!("q {q:?}: {} vs nearest {brute}", nb.dist2));
+            }
+        }
+    }
+    Ok(())
+}
+
+#[test]
+fn point_index_warm_known_answers() {
+    let pts = [v(0.0, 0.0, 0.0), v(1.0, 0.0, 0.0), v(0.0, 2.0, 0.0)];
+    let idx = PointIndex::build(&pts).unwrap();
+    let q = v(0.9, 0.1, 0.0);
+    // A bad hint (far point), a right one, none, and one out of range: all exact.
+    for hint in [2, 1, u32::MAX, 7] {
+        assert_eq!(
+            idx.nearest_warm(q, hint, None),
+            idx.nearest(q),
+            "hint {hint}"
+        );
+    }
+    // The nearest (d² 0.02) is within the cutoff whatever the hint.
+    assert_eq!(idx.nearest_warm(q, 2, Some(0.5)).index, 1);
+    // Nothing within 0.01: the hint (farther) stands in; without a usable hint, the
+    // nearest point.
+    assert_eq!(idx.nearest_warm(q, 2, Some(0.01)).index, 2);
+    assert_eq!(idx.nearest_warm(q, u32::MAX, Some(0.01)).index, 1);
+    // The hint is the query itself (r² = 0).
+    assert_eq!(idx.nearest_warm(pts[2], 2, Some(1.0)).dist2, 0.0);
+    assert_eq!(
+        idx.nearest_warm(v(f32::NAN, 0.0, 0.0), 0, None).index,
+        u32::MAX
+    );
+    assert!(matches!(
+        idx.nearest_batch_warm(&[q, q], &[0], None),
+        Err(GeomError::ShapeMismatch(_))
+    ));
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// Warm-started queries equal brute force for any hints (random, stale, none) and
+    /// cutoffs, on random and tie-heavy grid clouds.
+    #[test]
+    fn point_index_warm_matches_brute_force(
+        cloud in prop_oneof![
+            prop::collection::vec(vec3_in(-1.0, 1.0), 1..400),
+            prop::collection::vec(grid_vec3(), 1..400),
+        ],
+        queries in prop::collection::vec(
+            (prop_oneof![vec3_in(-1.5, 1.5), grid_vec3()], any::<u32>()), 1..40),
+        cutoff2 in prop_oneof![Just(None), (0.0f32..0.5).prop_map(Some)],
+    ) {
+        let idx = PointIndex::build(&cloud).unwrap();
+        let n = cloud.len() as u32;
+        let qs: Vec<Vec3> = queries.iter().map(|(q, _)| *q).collect();
+        // Hints: a third out of range ("none"), the rest any index.
+        let hints: Vec<u32> = queries
+            .iter()
+            .map(|(_, h)| if h % 3 == 0 { u32::MAX } else { h % n })
+            .collect();
+        let batch = idx.nearest_batch_warm(&qs, &hints, cutoff2).unwrap();
+        prop_assert_eq!(batch.len(), qs.len());
+        for ((q, h), nb) in qs.iter().zip(&hints).zip(&batch) {
+            prop_assert_eq!(*nb, idx.nearest_warm(*q, *h, cutoff2));
+            if let Err(e) = check_warm(&cloud, *q, *nb, cutoff2) {
+                prop_assert!(false, "{}", e);
+            }
+        }
+    }
+
+    /// The optimisation pattern: both the cloud and the queries move a little between
+    /// iterations; the previous answers warm-start the next search (cloud re-indexed).
+    #[test]
+    fn point_index_warm_follows_moving_points(
+        cloud in prop::collection::vec(vec3_in(-1.0, 1.0), 20..400),
+        qs in prop::collection::vec(vec3_in(-1.2, 1.2), 1..60),
+        amp in 0.0f32..0.2,
+        cutoff2 in prop_oneof![Just(None), (0.001f32..0.1).prop_map(Some)],
+    ) {
+        let (mut cloud, mut qs) = (cloud, qs);
+        let mut hints = vec![u32::MAX; qs.len()];
+        for step in 0..4 {
+            let idx = PointIndex::build(&cloud).unwrap();
+            let got = idx.nearest_batch_warm(&qs, &hints, cutoff2).unwrap();
+            for (q, nb) in qs.iter().zip(&got) {
+                if let Err(e) = check_warm(&cloud, *q, *nb, cutoff2) {
+                    prop_assert!(false, "step {}: {}", step, e);
+                }
+            }
+            hints = got.iter().map(|nb| nb.index).collect();
+            cloud = cloud.iter().enumerate().map(|(i, p)| jitter(*p, i + step * 1000, amp)).collect();
+            qs = qs.iter().enumerate().map(|(i, q)| jitter(*q, i + step * 7777, amp)).collect();
+        }
+    }
+}
+
 // ---------------------------------------------------------------- MeshIndex
 
 #[test]

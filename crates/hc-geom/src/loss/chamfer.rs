@@ -273,6 +273,19 @@ pub fn chamfer_distance(
     nn_y: Option<&Tensor<2, Int>>,
     options: &ChamferOptions,
 ) -> Result<ChamferOutput> {
+    chamfer_distance_impl(x, y, nn_x, nn_y, options, true)
+}
+
+/// [`chamfer_distance`]; `check_indices: false` skips the index range check (two
+/// reductions and a read-back per direction) for indices that come from our own search.
+fn chamfer_distance_impl(
+    x: &ChamferCloud,
+    y: &ChamferCloud,
+    nn_x: Option<&Tensor<2, Int>>,
+    nn_y: Option<&Tensor<2, Int>>,
+    options: &ChamferOptions,
+    check_indices: bool,
+) -> Result<ChamferOutput> {
     x.validate("chamfer x")?;
     y.validate("chamfer y")?;
     let [bx, _, _] = x.dims();
@@ -294,7 +307,7 @@ pub fn chamfer_distance(
                 "chamfer {name} needs its nearest-neighbour indices"
             ))
         })?;
-        one_direction(src, dst, nn, options, name)
+        one_direction(src, dst, nn, options, name, check_indices)
     };
     let x_to_y = if options.direction.x_to_y() {
         Some(side(x, y, nn_x, "x → y")?)
@@ -352,6 +365,7 @@ fn one_direction(
     nn: &Tensor<2, Int>,
     options: &ChamferOptions,
     name: &str,
+    check_indices: bool,
 ) -> Result<ChamferSide> {
     let [b, n, _] = src.dims();
     let [_, m, _] = dst.dims();
@@ -361,7 +375,9 @@ fn one_direction(
             nn.dims()
         )));
     }
-    check_index_range(nn, m, name)?;
+    if check_indices {
+        check_index_range(nn, m, name)?;
+    }
     let flat = flat_indices(nn, m, &src.points.device());
     let gather =
         |t: &Tensor<3>| -> Tensor<2> { t.clone().reshape([b * m, 3]).select(0, flat.clone()) };
@@ -522,6 +538,102 @@ impl ChamferTarget {
         Ok((f, b?))
     }
 
+    /// [`Self::correspondences`] warm-started from the previous call's answer `previous`
+    /// (see [`crate::spatial::PointIndex::nearest_batch_warm`]): each point's previous
+    /// neighbour bounds its search. `previous` directions that are absent or of the wrong
+    /// length are searched cold. `cutoff2`: pairs at squared distance `≥ cutoff2` may get
+    /// any neighbour farther than `cutoff2` instead of the nearest (for a Chamfer pruned
+    /// at `cutoff2`, which drops them anyway); `None`: every neighbour is the nearest.
+    pub fn correspondences_warm(
+        &self,
+        moving: &[glam::Vec3],
+        direction: ChamferDirection,
+        previous: &Correspondences,
+        cutoff2: Option<f32>,
+    ) -> Result<Correspondences> {
+        let hints = |prev: &Option<Vec<u32>>, len: usize| -> Vec<u32> {
+            match prev {
+                Some(p) if p.len() == len => p.clone(),
+                _ => vec![u32::MAX; len],
+            }
+        };
+        let indices = |nbs: Vec<crate::spatial::Neighbor>| -> Vec<u32> {
+            nbs.into_iter().map(|n| n.index).collect()
+        };
+        let forward = || -> Result<Option<Vec<u32>>> {
+            if !direction.x_to_y() {
+                return Ok(None);
+            }
+            let h = hints(&previous.0, moving.len());
+            Ok(Some(indices(
+                self.index.nearest_batch_warm(moving, &h, cutoff2)?,
+            )))
+        };
+        let backward = || -> Result<Option<Vec<u32>>> {
+            if !direction.y_to_x() {
+                return Ok(None);
+            }
+            let moving_index = crate::spatial::PointIndex::build(moving)?;
+            let scan = self.index.points();
+            let h = hints(&previous.1, scan.len());
+            Ok(Some(indices(
+                moving_index.nearest_batch_warm(scan, &h, cutoff2)?,
+            )))
+        };
+        let (f, b) = rayon::join(forward, backward);
+        Ok((f?, b?))
+    }
+
+    /// [`Self::chamfer_at`] warm-started across the iterations of an optimisation: `warm`
+    /// holds the previous call's correspondences (start with `(None, None)`) and receives
+    /// this call's. When `options.max_dist2` prunes, the searches are cut off there too
+    /// (see [`Self::correspondences_warm`]).
+    ///
+    /// The reduced `loss` and `loss_normals` and their gradients are exactly those of
+    /// [`Self::chamfer_at`] (up to nearest-neighbour ties): a pair at squared distance
+    /// `≥ max_dist2` has weight 0 whichever far point it is paired with. Only the
+    /// per-point terms of such pruned pairs (weight 0) in [`ChamferOutput`]'s sides may
+    /// differ.
+    pub fn chamfer_warm(
+        &self,
+        x: &ChamferCloud,
+        moving: &[glam::Vec3],
+        options: &ChamferOptions,
+        warm: &mut Correspondences,
+    ) -> Result<ChamferOutput> {
+        let [b, n, _] = x.dims();
+        if b != 1 || x.lengths.is_some() || moving.len() != n {
+            return Err(GeomError::InvalidArgument(format!(
+                "a chamfer target takes one unpadded moving cloud and its {n} points, got a \
+                 batch of {b} and {} points",
+                moving.len()
+            )));
+        }
+        let cutoff2 = options.max_dist2.map(|t| t as f32);
+        let (fwd, bwd) = self.correspondences_warm(moving, options.direction, warm, cutoff2)?;
+        let out = self.chamfer_with(x, fwd.as_deref(), bwd.as_deref(), options);
+        *warm = (fwd, bwd);
+        out
+    }
+
+    /// [`chamfer_distance`] of `x` against the target with the given indices.
+    fn chamfer_with(
+        &self,
+        x: &ChamferCloud,
+        fwd: Option<&[u32]>,
+        bwd: Option<&[u32]>,
+        options: &ChamferOptions,
+    ) -> Result<ChamferOutput> {
+        let device = x.points.device();
+        let to_tensor = |v: &[u32]| -> Tensor<2, Int> {
+            crate::tensor::indices_to_tensor(v, &device).reshape([1, v.len()])
+        };
+        let fwd = fwd.map(to_tensor);
+        let bwd = bwd.map(to_tensor);
+        // The indices come from the searches over these very clouds: in range.
+        chamfer_distance_impl(x, &self.cloud, fwd.as_ref(), bwd.as_ref(), options, false)
+    }
+
     /// Chamfer distance between a single moving cloud `x` (`[1, N, 3]`, e.g.
     /// [`ChamferCloud::single`], with optional normals / weights / mask) and this target:
     /// reads `x` back, searches (see [`Self::correspondences`]), then builds the graph of
@@ -554,13 +666,6 @@ impl ChamferTarget {
             )));
         }
         let (fwd, bwd) = self.correspondences(moving, options.direction)?;
-        let device = x.points.device();
-        let to_tensor = |v: Vec<u32>| -> Tensor<2, Int> {
-            let len = v.len();
-            crate::tensor::indices_to_tensor(&v, &device).reshape([1, len])
-        };
-        let fwd = fwd.map(to_tensor);
-        let bwd = bwd.map(to_tensor);
-        chamfer_distance(x, &self.cloud, fwd.as_ref(), bwd.as_ref(), options)
+        self.chamfer_with(x, fwd.as_deref(), bwd.as_deref(), options)
     }
 }

@@ -130,6 +130,99 @@ impl PointIndex {
             .collect()
     }
 
+    /// [`PointIndex::nearest`] warm-started from a previous answer: `hint` is an index
+    /// (`< N`) believed to be near `q` — typically `q`'s nearest point in the previous
+    /// iteration of an optimisation, when the points or the queries have moved a little.
+    /// Its current distance `r² = ‖points[hint] − q‖²` bounds the true nearest distance,
+    /// so the k-d search (kiddo's `nearest_n(1).within(r²)`) prunes every cell farther
+    /// than `r²` from the start instead of discovering the bound while it descends.
+    ///
+    /// `cutoff2`: a squared distance at which the caller stops caring (a Chamfer that
+    /// prunes pairs with `d² ≥ cutoff2`). With it the search is bounded by
+    /// `min(r², cutoff2)` as well.
+    ///
+    /// Returns, exactly as [`PointIndex::nearest`] does (up to ties): the nearest point,
+    /// whenever its distance is `< cutoff2` (always, without a cutoff). Otherwise (only
+    /// with a cutoff) some point at distance `> cutoff2 · (1 + 1e-5)` — `hint`, or the
+    /// nearest point; callers that prune pairs at `d² ≥ cutoff2` cannot tell the
+    /// difference (the margin covers recomputing `d²` in another order or in f64). `dist2` is always the
+    /// returned point's own distance (our rounding, as in [`Neighbor`]).
+    ///
+    /// Exactness with rounding: kiddo's distance may differ from ours by a few ulps, so
+    /// both bounds are widened by a relative `1e-5` (≫ the ≤ 6ε difference of two f32
+    /// sums of three squares); should the widened search still come back empty where our
+    /// numbers say it cannot, the query is repeated cold. A `hint ≥ N` (e.g. `u32::MAX`,
+    /// "none") gives the cold query. A non-finite `q` gets [`Neighbor::NONE`].
+    ///
+    /// Speed: on `benches/registration.rs` (80K template vertices ↔ 100K scan points,
+    /// consecutive Adam iterations, no pair beyond the cutoff) this is **no faster** than
+    /// the cold query — medians 103–134 ms per iteration warm vs 98–130 ms cold, alternating
+    /// runs on the loaded 2-core machine, 2026-12-17: kiddo's `nearest_one` already finds a
+    /// near-final bound in the query's own leaf, and its bounded `nearest_n` path costs more
+    /// per node, cancelling the pruning. What the bound does buy is cheap queries far from
+    /// the cloud under a cutoff (scan points with no template nearby).
+    pub fn nearest_warm(&self, q: Vec3, hint: u32, cutoff2: Option<f32>) -> Neighbor {
+        if !q.is_finite() {
+            return Neighbor::NONE;
+        }
+        if hint as usize >= self.points.len() {
+            return match cutoff2 {
+                Some(c) => self.nearest_within(q, c).unwrap_or_else(|| self.nearest(q)),
+                None => self.nearest(q),
+            };
+        }
+        let start = self.neighbor(hint, q);
+        let r2 = start.dist2;
+        let (bound, capped) = match cutoff2 {
+            Some(c) if r2 > widen(c) => (c, true),
+            _ => (r2, false),
+        };
+        match self.nearest_within(q, bound) {
+            Some(hit) => hit,
+            // Nothing within the cutoff: the hint (farther than the cutoff) stands in.
+            None if capped => start,
+            // Cannot happen (the hint itself is within `r²`), short of rounding beyond
+            // the widening: answer cold.
+            None => self.nearest(q),
+        }
+    }
+
+    /// The nearest point to `q` if its (kiddo) squared distance is within `bound2`
+    /// widened by a relative `1e-5`; `None` when no point is that close.
+    fn nearest_within(&self, q: Vec3, bound2: f32) -> Option<Neighbor> {
+        let widened = widen(bound2);
+        self.tree
+            .query(&q.to_array())
+            .nearest_n::<SquaredEuclidean<f32>>(NonZeroUsize::MIN)
+            .within(widened)
+            .execute()
+            .first()
+            .map(|hit| self.neighbor(hit.item, q))
+    }
+
+    /// [`PointIndex::nearest_warm`] for every query, `[Q]` with hints `[Q]` → `[Q]`, in
+    /// parallel (rayon). Errors when the lengths differ.
+    pub fn nearest_batch_warm(
+        &self,
+        qs: &[Vec3],
+        hints: &[u32],
+        cutoff2: Option<f32>,
+    ) -> Result<Vec<Neighbor>> {
+        if qs.len() != hints.len() {
+            return Err(GeomError::ShapeMismatch(format!(
+                "{} queries but {} warm-start hints",
+                qs.len(),
+                hints.len()
+            )));
+        }
+        Ok(qs
+            .par_iter()
+            .zip(hints.par_iter())
+            .with_min_len(256)
+            .map(|(&q, &h)| self.nearest_warm(q, h, cutoff2))
+            .collect())
+    }
+
     /// The `k` points nearest to `q`, sorted by increasing distance (`min(k, N)` of them;
     /// none for `k = 0` or a non-finite `q`). Ties at the k-th distance may pick any.
     pub fn knn(&self, q: Vec3, k: usize) -> Vec<Neighbor> {
@@ -159,4 +252,10 @@ impl PointIndex {
             .map(|&q| self.knn(q, k))
             .collect()
     }
+}
+
+/// `b · (1 + 1e-5) + f32::MIN_POSITIVE`: a squared-distance bound widened past any rounding
+/// difference between two f32 evaluations of the same distance.
+fn widen(b: f32) -> f32 {
+    b * (1.0 + 1e-5) + f32::MIN_POSITIVE
 }

@@ -6,7 +6,8 @@ use glam::Vec3;
 use hc_geom::GeomError;
 use hc_geom::TriMesh;
 use hc_geom::loss::{
-    ChamferCloud, ChamferOptions, ChamferTarget, FixedSurface, MovingSurface, Reduction,
+    ChamferCloud, ChamferOptions, ChamferTarget, Correspondences, FixedSurface, MovingSurface,
+    Reduction,
 };
 use hc_geom::tensor::{floats_to_tensor, tensor_to_f64};
 
@@ -56,7 +57,10 @@ impl DataTarget {
 
     /// The unweighted data term `[1]` for the moving vertices `moving` (`[V, 3]`, tracked;
     /// `points` holds the same values on the CPU) with their current unit normals `normals`
-    /// (`[V, 3]`, constants; Chamfer pruning).
+    /// (`[V, 3]`, constants; Chamfer pruning). `warm`: the Chamfer correspondences of the
+    /// previous iteration (`(None, None)` at the start), replaced by this iteration's —
+    /// they warm-start the exact searches ([`ChamferTarget::chamfer_warm`], same loss and
+    /// gradient); `None` searches cold. Unused by point-to-surface.
     ///
     /// Point-to-surface: `mean_kept d²(v, scan) + mean_kept d²(s, template)` over pairs
     /// with `d² < max_dist2` (each direction's mean over its kept pairs, as the pruned
@@ -68,15 +72,18 @@ impl DataTarget {
         normals: Tensor<2>,
         max_dist2: f64,
         max_normal_deviation: f64,
+        warm: Option<&mut Correspondences>,
     ) -> Result<Tensor<1>, GeomError> {
         match self {
             DataTarget::Chamfer(target) => {
                 let cloud = ChamferCloud::single(moving).with_normals(normals);
                 let options = ChamferOptions::headcraft(max_dist2, max_normal_deviation);
-                target
-                    .chamfer_at(&cloud, points, &options)?
-                    .loss
-                    .ok_or_else(|| GeomError::InvalidArgument("chamfer returned no loss".into()))
+                match warm {
+                    Some(w) => target.chamfer_warm(&cloud, points, &options, w)?,
+                    None => target.chamfer_at(&cloud, points, &options)?,
+                }
+                .loss
+                .ok_or_else(|| GeomError::InvalidArgument("chamfer returned no loss".into()))
             }
             DataTarget::PointToSurface {
                 scan_surface,

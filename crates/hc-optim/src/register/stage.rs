@@ -14,7 +14,7 @@ use glam::Vec3;
 use hc_geom::GeomError;
 use hc_geom::TriMesh;
 use hc_geom::diff::{FaceIndices, UniformLaplacian};
-use hc_geom::loss::{Reduction, edge_loss_headcraft, laplacian_loss_headcraft};
+use hc_geom::loss::{Correspondences, Reduction, edge_loss_headcraft, laplacian_loss_headcraft};
 use hc_geom::mesh::per_vertex_normals_of;
 use hc_geom::tensor::{floats_to_tensor, points_to_tensor, tensor_to_f64, tensor_to_points};
 use serde::{Deserialize, Serialize};
@@ -62,6 +62,9 @@ pub struct StageFitter<'a> {
     state: Option<AdamState<2>>,
     iteration: usize,
     scale: f32,
+    /// The previous iteration's Chamfer correspondences (warm start of the searches).
+    warm: Correspondences,
+    warm_start: bool,
 }
 
 impl<'a> StageFitter<'a> {
@@ -125,6 +128,8 @@ impl<'a> StageFitter<'a> {
             state: None,
             iteration: 0,
             scale,
+            warm: (None, None),
+            warm_start: true,
         })
     }
 
@@ -137,6 +142,15 @@ impl<'a> StageFitter<'a> {
                 start.clone() + normals.clone() * free
             }
         }
+    }
+
+    /// Whether the Chamfer searches start from the previous iteration's correspondences
+    /// (default `true`; the loss and its gradient are the same either way, see
+    /// `ChamferTarget::chamfer_warm` — `false` only measures the difference).
+    pub fn with_warm_start(mut self, on: bool) -> Self {
+        self.warm_start = on;
+        self.warm = (None, None);
+        self
     }
 
     /// Iterations done so far.
@@ -170,6 +184,7 @@ impl<'a> StageFitter<'a> {
             normals,
             c.max_dist2,
             c.max_normal_deviation,
+            self.warm_start.then_some(&mut self.warm),
         )?;
         let edge = edge_loss_headcraft(&offsets, self.faces, Reduction::Mean)?;
         let lap = laplacian_loss_headcraft(&offsets, self.laplacian, 1e-12)?;
