@@ -101,27 +101,41 @@ fn unfused(
     let [b, i, _, _] = x.dims();
     let [o, _, k, _] = weight.dims();
     let xs = x * styles.clone().reshape([b, i, 1, 1]);
-    let y = if up {
+    let y = grouped_conv(xs, weight.clone(), 1, up);
+    if demodulate {
+        y * demodulation_coefficients(weight, styles).reshape([b, o, 1, 1])
+    } else {
+        y
+    }
+}
+
+/// The convolution both forms share: `groups` groups, weight `[O_total, I_total/groups, k, k]`.
+/// Without `up`, "same" padding `k/2`; with `up`, the stride-2 transposed convolution then
+/// the FIR blur with padding [`up_blur_pad`] and gain 4 (`conv2d_resample` with `up = 2`).
+fn grouped_conv(x: Tensor<4>, weight: Tensor<4>, groups: usize, up: bool) -> Tensor<4> {
+    let [ot, ig, k, _] = weight.dims();
+    if up {
+        // The transposed convolution wants [in, out/groups, k, k] per group.
+        let og = ot / groups;
+        let w = weight
+            .reshape([groups, og, ig, k, k])
+            .swap_dims(1, 2)
+            .reshape([groups * ig, og, k, k]);
         let y = conv_transpose2d(
-            xs,
-            weight.clone().swap_dims(0, 1),
+            x,
+            w,
             None,
-            ConvTransposeOptions::new([2, 2], [0, 0], [0, 0], [1, 1], 1),
+            ConvTransposeOptions::new([2, 2], [0, 0], [0, 0], [1, 1], groups),
         );
         blur(y, up_blur_pad(k), 4.0)
     } else {
         let p = k / 2;
         conv2d(
-            xs,
-            weight.clone(),
+            x,
+            weight,
             None,
-            ConvOptions::new([1, 1], [p, p], [1, 1], 1),
+            ConvOptions::new([1, 1], [p, p], [1, 1], groups),
         )
-    };
-    if demodulate {
-        y * demodulation_coefficients(weight, styles).reshape([b, o, 1, 1])
-    } else {
-        y
     }
 }
 
@@ -136,21 +150,7 @@ fn fused(
     let [o, _, k, _] = weight.dims();
     let w = modulate_weights(weight, styles, demodulate);
     let x = x.reshape([1, b * i, h, wd]);
-    let y = if up {
-        // Transposed convolution wants [in, out/groups, k, k] per group.
-        let w = w.swap_dims(1, 2).reshape([b * i, o, k, k]);
-        let y = conv_transpose2d(
-            x,
-            w,
-            None,
-            ConvTransposeOptions::new([2, 2], [0, 0], [0, 0], [1, 1], b),
-        );
-        blur(y, up_blur_pad(k), 4.0)
-    } else {
-        let w = w.reshape([b * o, i, k, k]);
-        let p = k / 2;
-        conv2d(x, w, None, ConvOptions::new([1, 1], [p, p], [1, 1], b))
-    };
+    let y = grouped_conv(x, w.reshape([b * o, i, k, k]), b, up);
     let [_, _, ho, wo] = y.dims();
     y.reshape([b, o, ho, wo])
 }

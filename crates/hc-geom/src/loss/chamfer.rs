@@ -601,14 +601,7 @@ impl ChamferTarget {
         options: &ChamferOptions,
         warm: &mut Correspondences,
     ) -> Result<ChamferOutput> {
-        let [b, n, _] = x.dims();
-        if b != 1 || x.lengths.is_some() || moving.len() != n {
-            return Err(GeomError::InvalidArgument(format!(
-                "a chamfer target takes one unpadded moving cloud and its {n} points, got a \
-                 batch of {b} and {} points",
-                moving.len()
-            )));
-        }
+        check_single_moving(x, moving)?;
         let cutoff2 = options.max_dist2.map(|t| t as f32);
         let (fwd, bwd) = self.correspondences_warm(moving, options.direction, warm, cutoff2)?;
         let out = self.chamfer_with(x, fwd.as_deref(), bwd.as_deref(), options);
@@ -657,15 +650,21 @@ impl ChamferTarget {
         moving: &[glam::Vec3],
         options: &ChamferOptions,
     ) -> Result<ChamferOutput> {
-        let [b, n, _] = x.dims();
-        if b != 1 || x.lengths.is_some() || moving.len() != n {
-            return Err(GeomError::InvalidArgument(format!(
-                "a chamfer target takes one unpadded moving cloud and its {n} points, got a \
-                 batch of {b} and {} points",
-                moving.len()
-            )));
-        }
+        check_single_moving(x, moving)?;
         let (fwd, bwd) = self.correspondences(moving, options.direction)?;
         self.chamfer_with(x, fwd.as_deref(), bwd.as_deref(), options)
     }
+}
+
+/// `x` is one unpadded cloud (`[1, N, 3]`) and `moving` holds its `N` points on the CPU.
+fn check_single_moving(x: &ChamferCloud, moving: &[glam::Vec3]) -> Result<()> {
+    let [b, n, _] = x.dims();
+    if b != 1 || x.lengths.is_some() || moving.len() != n {
+        return Err(GeomError::InvalidArgument(format!(
+            "a chamfer target takes one unpadded moving cloud and its {n} points, got a \
+             batch of {b} and {} points",
+            moving.len()
+        )));
+    }
+    Ok(())
 }
