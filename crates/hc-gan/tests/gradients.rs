@@ -101,7 +101,12 @@ fn modulated_conv_with_demodulation_gradients() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(4))]
+    #![proptest_config(ProptestConfig {
+        cases: 4,
+        // Fixed so CI checks the same inputs every run.
+        rng_seed: proptest::test_runner::RngSeed::Fixed(0x4d43_6f6e_76),
+        ..ProptestConfig::default()
+    })]
     #[test]
     /// `i ≥ 2`: with one input channel, demodulation makes the output independent of the
     /// style (`∂y/∂s = 0` exactly) and both estimates are pure rounding.
