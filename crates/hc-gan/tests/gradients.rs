@@ -6,6 +6,7 @@ use burn::tensor::{Device, Tensor};
 use hc_gan::discriminator::Discriminator;
 use hc_gan::layers::EqualizedLinear;
 use hc_gan::layers::NoiseMode;
+use hc_gan::layers::depthwise_fir::depthwise_fir2d;
 use hc_gan::layers::fir::{blur, blur_input_vjp, downsample2d, upsample2d, upsample2d_adjoint};
 use hc_gan::layers::mbstd::{minibatch_stddev, minibatch_stddev_input_vjp};
 use hc_gan::layers::modconv::{ModconvForm, modulated_conv2d};
@@ -210,6 +211,53 @@ fn fir_resampling_gradients_and_adjoint() {
     let lhs = to_f64_vec((ux * y.clone()).sum()).unwrap()[0];
     let rhs = to_f64_vec((x.clone() * upsample2d_adjoint(y)).sum()).unwrap()[0];
     assert!((lhs - rhs).abs() < 1e-10, "{lhs} vs {rhs}");
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig {
+        cases: 12,
+        // Fixed so CI checks the same inputs every run.
+        rng_seed: proptest::test_runner::RngSeed::Fixed(0x4446_4952),
+        ..ProptestConfig::default()
+    })]
+
+    /// The depthwise filter's own input gradient (the flipped-kernel correlation) against
+    /// central differences, and its values and gradient against burn's grouped `conv2d` — on
+    /// random, asymmetric kernels (a missing flip would show), every padding the op takes
+    /// (`p < K`) and non-square inputs.
+    #[test]
+    fn depthwise_fir_gradients(
+        seed in 0u64..1000, b in 1usize..3, c in 1usize..4, h in 4usize..8, w in 4usize..8,
+        k in 2usize..5, p0 in 0usize..5, p1 in 0usize..5,
+    ) {
+        let (p0, p1) = (p0 % k, p1 % k);
+        let d = dev();
+        let x = randn(seed, [b, c, h, w], &d);
+        let kernel = randn(seed + 1, [c, 1, k, k], &d);
+        let kc = kernel.clone();
+        // The objective is linear in x: central differences have no truncation error, so a
+        // large step keeps their rounding (~1e-16·|f|/ε) far below the tolerance.
+        let linear = GradCheckOptions { eps: 1e-2, ..opts() };
+        let f = |x| project(depthwise_fir2d(x, kc.clone(), p0, p1), seed + 2);
+        let r = check_gradient(f, &x, &linear).unwrap();
+        prop_assert!(r.within(TOL).is_ok(), "{}", r.within(TOL).unwrap_err());
+        let options = burn::tensor::ops::ConvOptions::new_with_padding(
+            [1, 1], [(p0, p1), (p0, p1)], [1, 1], c,
+        );
+        let run = |f: &dyn Fn(Tensor<4>) -> Tensor<4>| {
+            let xg = x.clone().require_grad();
+            let y = f(xg.clone());
+            let grads = project(y.clone(), seed + 2).backward();
+            (to_f64_vec(y).unwrap(), to_f64_vec(xg.grad(&grads).unwrap()).unwrap())
+        };
+        let ours = run(&|x| depthwise_fir2d(x, kernel.clone(), p0, p1));
+        let burns = run(&|x| burn::tensor::module::conv2d(x, kernel.clone(), None, options.clone()));
+        for (a, e) in ours.0.iter().zip(&burns.0).chain(ours.1.iter().zip(&burns.1)) {
+            prop_assert!((a - e).abs() < 1e-12 * (1.0 + e.abs()), "{a} vs {e}");
+        }
+        prop_assert_eq!(ours.0.len(), burns.0.len());
+        prop_assert_eq!(ours.1.len(), burns.1.len());
+    }
 }
 
 /// The hand-written VJPs of the modulated convolution (w.r.t. input and styles, all four

@@ -2,12 +2,14 @@
 //! Zhang 2019, "Making convolutional networks shift-invariant again").
 //!
 //! The 2-D filter is `f = t tᵀ / (Σt)²`. All operations are depthwise (one filter per
-//! channel) and written as burn convolutions, so their gradients are burn's own.
+//! channel): the blur is [`depthwise_fir2d`] (burn's grouped convolution with an input gradient
+//! of its own on flex), the resampling filters grouped (transposed) convolutions with stride 2.
 
 use burn::tensor::module::{conv_transpose2d, conv2d};
 use burn::tensor::ops::{ConvOptions, ConvTransposeOptions};
 use burn::tensor::{Device, Tensor};
 
+use super::depthwise_fir::depthwise_fir2d;
 use crate::rng::tensor_from_f64;
 
 /// Filter taps (before normalisation).
@@ -38,8 +40,7 @@ pub fn fir_kernel(channels: usize, gain: f64, device: &Device) -> Tensor<4> {
 pub fn blur(x: Tensor<4>, pad: (usize, usize), gain: f64) -> Tensor<4> {
     let [_, c, _, _] = x.dims();
     let k = fir_kernel(c, gain, &x.device());
-    let options = ConvOptions::new_with_padding([1, 1], [pad, pad], [1, 1], c);
-    conv2d(x, k, None, options)
+    depthwise_fir2d(x, k, pad.0, pad.1)
 }
 
 /// Vector–Jacobian product of [`blur`] with respect to its input: correlation of the

@@ -2,6 +2,7 @@
 //! noise inputs, minibatch standard deviation.
 
 pub mod act;
+pub mod depthwise_fir;
 pub mod equalized;
 pub mod fir;
 pub mod mbstd;

@@ -99,7 +99,7 @@ fn unfused(
     up: bool,
 ) -> Tensor<4> {
     let [b, i, _, _] = x.dims();
-    let [o, _, k, _] = weight.dims();
+    let [o, _, _, _] = weight.dims();
     let xs = x * styles.clone().reshape([b, i, 1, 1]);
     let y = grouped_conv(xs, weight.clone(), 1, up);
     if demodulate {
