@@ -83,7 +83,9 @@ fn check_common(resolution: usize, channels: usize, base: usize, max: usize) -> 
 
 impl GeneratorConfig {
     /// The peer benchmark config (`../shared/peer/stylegan2_params.json`): 64², 1 channel,
-    /// z = w = 256, 8 mapping layers, channel_base 4096, channel_max 256.
+    /// z = w = 256, 8 mapping layers, channel_base 4096, channel_max 256, and no activation
+    /// clamp — the reference network (`stylegan2_model.py`, config F) does not clamp, so the
+    /// benchmarks time the same computation.
     pub fn benchmark() -> Self {
         GeneratorConfig::new()
             .with_z_dim(256)
@@ -93,6 +95,7 @@ impl GeneratorConfig {
             .with_channels(1)
             .with_channel_base(4096)
             .with_channel_max(256)
+            .with_conv_clamp(None)
     }
 
     /// Resolutions of the synthesis blocks, 4…resolution.
