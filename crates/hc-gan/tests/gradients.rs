@@ -2,10 +2,12 @@
 //! CPU device's float dtype is a per-process setting.
 
 use burn::module::{Param, ParamId};
+use burn::tensor::ops::{ConvOptions, ConvTransposeOptions};
 use burn::tensor::{Device, Tensor};
 use hc_gan::discriminator::Discriminator;
 use hc_gan::layers::EqualizedLinear;
 use hc_gan::layers::NoiseMode;
+use hc_gan::layers::conv as dense;
 use hc_gan::layers::depthwise_fir::depthwise_fir2d;
 use hc_gan::layers::fir::{blur, blur_input_vjp, downsample2d, upsample2d, upsample2d_adjoint};
 use hc_gan::layers::mbstd::{minibatch_stddev, minibatch_stddev_input_vjp};
@@ -257,6 +259,58 @@ proptest! {
         }
         prop_assert_eq!(ours.0.len(), burns.0.len());
         prop_assert_eq!(ours.1.len(), burns.1.len());
+    }
+
+    /// The dense convolution and transposed convolution, whose weight gradient is our im2col
+    /// gemm: gradients w.r.t. input and weight against central differences, and values and
+    /// both gradients against burn's `conv2d` / `conv_transpose2d` — random shapes
+    /// (non-square, batches, k = 1…3), strides 1…2 and paddings 0…k−1.
+    #[test]
+    fn dense_conv_gradients(
+        seed in 0u64..1000, b in 1usize..3, i in 1usize..4, o in 1usize..4,
+        h in 3usize..7, w in 3usize..7, k in 1usize..4, stride in 1usize..3, p in 0usize..3,
+        transpose in proptest::bool::ANY,
+    ) {
+        let p = p % k;
+        let d = dev();
+        let x = randn(seed, [b, i, h, w], &d);
+        let weight_shape = if transpose { [i, o, k, k] } else { [o, i, k, k] };
+        let weight = randn(seed + 1, weight_shape, &d);
+        let ours = move |x, wt| if transpose {
+            dense::conv_transpose2d(x, wt, stride, p)
+        } else {
+            dense::conv2d(x, wt, stride, p)
+        };
+        let burns = move |x, wt| if transpose {
+            let options = ConvTransposeOptions::new([stride; 2], [p; 2], [0; 2], [1; 2], 1);
+            burn::tensor::module::conv_transpose2d(x, wt, None, options)
+        } else {
+            let options = ConvOptions::new([stride; 2], [p; 2], [1; 2], 1);
+            burn::tensor::module::conv2d(x, wt, None, options)
+        };
+        // Bilinear in (x, weight): central differences have no truncation error.
+        let linear = GradCheckOptions { eps: 1e-2, ..opts() };
+        let wc = weight.clone();
+        let r = check_gradient(|x| project(ours(x, wc.clone()), seed + 2), &x, &linear).unwrap();
+        prop_assert!(r.within(TOL).is_ok(), "x: {}", r.within(TOL).unwrap_err());
+        let xc = x.clone();
+        let r = check_gradient(|wt| project(ours(xc.clone(), wt), seed + 2), &weight, &linear)
+            .unwrap();
+        prop_assert!(r.within(TOL).is_ok(), "weight: {}", r.within(TOL).unwrap_err());
+        let run = |f: &dyn Fn(Tensor<4>, Tensor<4>) -> Tensor<4>| {
+            let (xg, wg) = (x.clone().require_grad(), weight.clone().require_grad());
+            let y = f(xg.clone(), wg.clone());
+            let grads = project(y.clone(), seed + 2).backward();
+            [y, xg.grad(&grads).unwrap(), wg.grad(&grads).unwrap()]
+                .map(|t| to_f64_vec(t).unwrap())
+        };
+        let (a, e) = (run(&ours), run(&burns));
+        for (a, e) in a.iter().zip(&e) {
+            prop_assert_eq!(a.len(), e.len());
+            for (a, e) in a.iter().zip(e) {
+                prop_assert!((a - e).abs() < 1e-12 * (1.0 + e.abs()), "{a} vs {e}");
+            }
+        }
     }
 }
 

@@ -3,12 +3,11 @@
 //! per-parameter step size acts alike on every layer.
 
 use burn::module::{Module, Param};
-use burn::tensor::module::{conv_transpose2d, conv2d};
-use burn::tensor::ops::{ConvOptions, ConvTransposeOptions};
 use burn::tensor::{Device, Tensor};
 use rand::rngs::StdRng;
 
 use super::act::{LRELU_GAIN, bias_act, lrelu_slope_mask};
+use super::conv::{conv_transpose2d, conv2d};
 use super::fir::{FIR_WIDTH, blur, blur_input_vjp};
 use crate::rng::{normal_tensor, tensor_from_f64};
 
@@ -152,13 +151,18 @@ impl EqualizedConv2d {
     /// `x`: `[N, in, H, W]` → `[N, out, H, W]` (or `H/2, W/2` when downsampling).
     pub fn pre_activation(&self, x: Tensor<4>) -> Tensor<4> {
         let w = self.effective_weight();
-        let b = self.bias.as_ref().map(|b| b.val());
-        if self.down {
-            let x = blur(x, self.down_pad(), 1.0);
-            conv2d(x, w, b, ConvOptions::new([2, 2], [0, 0], [1, 1], 1))
+        let y = if self.down {
+            conv2d(blur(x, self.down_pad(), 1.0), w, 2, 0)
         } else {
-            let p = self.kernel / 2;
-            conv2d(x, w, b, ConvOptions::new([1, 1], [p, p], [1, 1], 1))
+            conv2d(x, w, 1, self.kernel / 2)
+        };
+        match &self.bias {
+            Some(b) => {
+                let b = b.val();
+                let o = b.dims()[0];
+                y + b.reshape([1, o, 1, 1])
+            }
+            None => y,
         }
     }
 
@@ -193,21 +197,9 @@ impl EqualizedConv2d {
         };
         let w = self.effective_weight();
         if self.down {
-            let dxb = conv_transpose2d(
-                da,
-                w,
-                None,
-                ConvTransposeOptions::new([2, 2], [0, 0], [0, 0], [1, 1], 1),
-            );
-            blur_input_vjp(dxb, self.down_pad(), 1.0)
+            blur_input_vjp(conv_transpose2d(da, w, 2, 0), self.down_pad(), 1.0)
         } else {
-            let p = self.kernel / 2;
-            conv_transpose2d(
-                da,
-                w,
-                None,
-                ConvTransposeOptions::new([1, 1], [p, p], [0, 0], [1, 1], 1),
-            )
+            conv_transpose2d(da, w, 1, self.kernel / 2)
         }
     }
 }

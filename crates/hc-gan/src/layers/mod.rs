@@ -2,6 +2,8 @@
 //! noise inputs, minibatch standard deviation.
 
 pub mod act;
+pub mod conv;
+mod conv_flex;
 pub mod depthwise_fir;
 pub mod equalized;
 pub mod fir;

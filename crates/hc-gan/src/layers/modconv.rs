@@ -12,6 +12,7 @@ use burn::tensor::Tensor;
 use burn::tensor::module::{conv_transpose2d, conv2d};
 use burn::tensor::ops::{ConvOptions, ConvTransposeOptions};
 
+use super::conv as dense;
 use super::fir::blur;
 
 /// Demodulation epsilon.
@@ -121,21 +122,29 @@ fn grouped_conv(x: Tensor<4>, weight: Tensor<4>, groups: usize, up: bool) -> Ten
             .reshape([groups, og, ig, k, k])
             .swap_dims(1, 2)
             .reshape([groups * ig, og, k, k]);
-        let y = conv_transpose2d(
-            x,
-            w,
-            None,
-            ConvTransposeOptions::new([2, 2], [0, 0], [0, 0], [1, 1], groups),
-        );
+        let y = if groups == 1 {
+            dense::conv_transpose2d(x, w, 2, 0)
+        } else {
+            conv_transpose2d(
+                x,
+                w,
+                None,
+                ConvTransposeOptions::new([2, 2], [0, 0], [0, 0], [1, 1], groups),
+            )
+        };
         blur(y, up_blur_pad(k), 4.0)
     } else {
         let p = k / 2;
-        conv2d(
-            x,
-            weight,
-            None,
-            ConvOptions::new([1, 1], [p, p], [1, 1], groups),
-        )
+        if groups == 1 {
+            dense::conv2d(x, weight, 1, p)
+        } else {
+            conv2d(
+                x,
+                weight,
+                None,
+                ConvOptions::new([1, 1], [p, p], [1, 1], groups),
+            )
+        }
     }
 }
 

@@ -1,0 +1,258 @@
+//! Dense convolution and transposed convolution (groups 1, dilation 1, the same stride and
+//! padding on both axes) as autodiff operations whose weight gradient is a flex kernel of our
+//! own.
+//!
+//! Both weight gradients are one correlation. For `y = conv(x, w)` with stride `s` and
+//! padding `p`, `∂L/∂w[o, i, u, v] = Σ_{b,h,w} g[b, o, h, w] · x[b, i, s·h + u − p, s·w + v − p]`;
+//! for `y = convᵀ(x, w)`, `∂L/∂w[i, o, u, v] = Σ_{b,h,w} x[b, i, h, w] · g[b, o, s·h + u − p,
+//! s·w + v − p]`. The input gradients are each other: `∂L/∂x` of a convolution is the
+//! transposed convolution of `g` with the same weight, and vice versa.
+//!
+//! Why an operation of our own: burn's generic weight gradient — flex has no override — is a
+//! convolution whose *output* is the `k × k` kernel, which flex runs as one `n = k²` gemm per
+//! input channel after re-laying the whole output gradient out channel-last on one thread.
+//! [`super::conv_flex`] computes it as `k²` shifted gemms on a zero-padded grid (stride 1) or
+//! one gemm over an im2col buffer (other strides). Measured (release, 2 threads, medians of 9,
+//! batch 8): forward + weight gradient of the 3 × 3 convolution 64 → 64 at 64² 169 → 107 ms,
+//! 128 → 128 at 32² 101 → 67 ms; the 1 × 1 stride-2 skip 64 → 128 at 64² 59 → 28 ms. The
+//! forward and input-gradient convolutions stay flex's (`conv2d`, `conv_transpose2d`).
+//!
+//! Registered as a burn backend extension for flex, with and without autodiff; other backends
+//! (and dtypes other than f32 / f64) take burn's operations. The backward passes are
+//! first-order: a gradient of a gradient through these nodes is not available (the exact R1
+//! and path-length terms differentiate hand-written VJP graphs instead, which only need first
+//! derivatives of their convolutions).
+
+use burn::backend::ops::ModuleOps;
+use burn::backend::tensor::FloatTensor;
+use burn::backend::{Backend, DispatchDevice, Flex, TensorMetadata, backend_extension};
+use burn::tensor::Tensor;
+use burn::tensor::ops::{ConvOptions, ConvTransposeOptions};
+use burn_autodiff::Autodiff;
+use burn_autodiff::checkpoint::base::Checkpointer;
+use burn_autodiff::checkpoint::strategy::CheckpointStrategy;
+use burn_autodiff::grads::Gradients;
+use burn_autodiff::ops::{Backward, Ops, OpsKind, binary};
+use burn_flex::FlexTensor;
+
+use super::conv_flex;
+
+fn conv_options(stride: usize, padding: usize) -> ConvOptions<2> {
+    ConvOptions::new([stride, stride], [padding, padding], [1, 1], 1)
+}
+
+fn conv_transpose_options(stride: usize, padding: usize) -> ConvTransposeOptions<2> {
+    ConvTransposeOptions::new([stride, stride], [padding, padding], [0, 0], [1, 1], 1)
+}
+
+/// The two convolutions and their gradients as backend operations.
+#[backend_extension(Flex, Autodiff)]
+pub trait DenseConvOps: Backend {
+    /// `x` `[B, I, H, W]`, `weight` `[O, I, k, k]` → `[B, O, (H + 2p − k)/s + 1, …]`.
+    fn dense_conv2d(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        stride: usize,
+        padding: usize,
+    ) -> FloatTensor<Self> {
+        Self::conv2d(x, weight, None, conv_options(stride, padding))
+    }
+
+    /// `x` `[B, I, H, W]`, `weight` `[I, O, k, k]` → `[B, O, (H − 1)·s − 2p + k, …]`.
+    fn dense_conv_transpose2d(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        stride: usize,
+        padding: usize,
+    ) -> FloatTensor<Self> {
+        Self::conv_transpose2d(x, weight, None, conv_transpose_options(stride, padding))
+    }
+
+    /// `∂L/∂weight` `[O, I, k, k]` of [`Self::dense_conv2d`].
+    fn dense_conv2d_weight_grad(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        grad: FloatTensor<Self>,
+        stride: usize,
+        padding: usize,
+    ) -> FloatTensor<Self> {
+        Self::conv2d_weight_backward(x, weight, grad, conv_options(stride, padding))
+    }
+
+    /// `∂L/∂weight` `[I, O, k, k]` of [`Self::dense_conv_transpose2d`].
+    fn dense_conv_transpose2d_weight_grad(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        grad: FloatTensor<Self>,
+        stride: usize,
+        padding: usize,
+    ) -> FloatTensor<Self> {
+        let options = conv_transpose_options(stride, padding);
+        Self::conv_transpose2d_weight_backward(x, weight, grad, options)
+    }
+}
+
+impl DenseConvOps for Flex {
+    fn dense_conv2d_weight_grad(
+        x: FlexTensor,
+        weight: FlexTensor,
+        grad: FlexTensor,
+        stride: usize,
+        padding: usize,
+    ) -> FlexTensor {
+        let k = weight.shape()[2];
+        conv_flex::weight_correlation(&grad, &x, k, stride, padding).unwrap_or_else(|| {
+            Flex::conv2d_weight_backward(x, weight, grad, conv_options(stride, padding))
+        })
+    }
+
+    fn dense_conv_transpose2d_weight_grad(
+        x: FlexTensor,
+        weight: FlexTensor,
+        grad: FlexTensor,
+        stride: usize,
+        padding: usize,
+    ) -> FlexTensor {
+        let k = weight.shape()[2];
+        conv_flex::weight_correlation(&x, &grad, k, stride, padding).unwrap_or_else(|| {
+            let options = conv_transpose_options(stride, padding);
+            Flex::conv_transpose2d_weight_backward(x, weight, grad, options)
+        })
+    }
+}
+
+/// `x`, the weight, stride and padding: what both backward passes keep.
+type ConvState<B> = (FloatTensor<B>, FloatTensor<B>, usize, usize);
+
+impl<B: Backend + DenseConvOps, C: CheckpointStrategy> DenseConvOps for Autodiff<B, C> {
+    fn dense_conv2d(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        stride: usize,
+        padding: usize,
+    ) -> FloatTensor<Self> {
+        #[derive(Debug)]
+        struct DenseConv2dBackward;
+
+        impl<B: Backend + DenseConvOps> Backward<B, 2> for DenseConv2dBackward {
+            type State = ConvState<B>;
+
+            fn backward(
+                self,
+                ops: Ops<Self::State, 2>,
+                grads: &mut Gradients,
+                _checkpointer: &mut Checkpointer,
+            ) {
+                let (x, weight, s, p) = ops.state;
+                let (x2, w2) = (x.clone(), weight.clone());
+                binary::<B, _, _>(
+                    ops.parents,
+                    ops.node,
+                    grads,
+                    |g| B::conv2d_x_backward(x, weight, g, conv_options(s, p)),
+                    |g| B::dense_conv2d_weight_grad(x2, w2, g, s, p),
+                );
+            }
+        }
+
+        let nodes = [x.node(), weight.node()];
+        let (x, weight) = (x.into_primitive(), weight.into_primitive());
+        let y = B::dense_conv2d(x.clone(), weight.clone(), stride, padding);
+        match DenseConv2dBackward
+            .prepare::<C>(nodes)
+            .compute_bound()
+            .stateful()
+        {
+            OpsKind::Tracked(prep) => prep.finish((x, weight, stride, padding), y),
+            OpsKind::UnTracked(prep) => prep.finish(y),
+        }
+    }
+
+    fn dense_conv_transpose2d(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        stride: usize,
+        padding: usize,
+    ) -> FloatTensor<Self> {
+        #[derive(Debug)]
+        struct DenseConvTranspose2dBackward;
+
+        impl<B: Backend + DenseConvOps> Backward<B, 2> for DenseConvTranspose2dBackward {
+            type State = ConvState<B>;
+
+            fn backward(
+                self,
+                ops: Ops<Self::State, 2>,
+                grads: &mut Gradients,
+                _checkpointer: &mut Checkpointer,
+            ) {
+                let (x, weight, s, p) = ops.state;
+                let w2 = weight.clone();
+                binary::<B, _, _>(
+                    ops.parents,
+                    ops.node,
+                    grads,
+                    // The adjoint of a transposed convolution is the convolution.
+                    |g| B::dense_conv2d(g, w2, s, p),
+                    |g| B::dense_conv_transpose2d_weight_grad(x, weight, g, s, p),
+                );
+            }
+        }
+
+        let nodes = [x.node(), weight.node()];
+        let (x, weight) = (x.into_primitive(), weight.into_primitive());
+        let y = B::dense_conv_transpose2d(x.clone(), weight.clone(), stride, padding);
+        match DenseConvTranspose2dBackward
+            .prepare::<C>(nodes)
+            .compute_bound()
+            .stateful()
+        {
+            OpsKind::Tracked(prep) => prep.finish((x, weight, stride, padding), y),
+            OpsKind::UnTracked(prep) => prep.finish(y),
+        }
+    }
+}
+
+/// Whether `x` lives on flex (with or without autodiff), where the extension is registered.
+fn on_flex(x: &Tensor<4>) -> bool {
+    matches!(x.device().inner().as_dispatch(), DispatchDevice::Flex(_))
+}
+
+/// Convolution of `x` `[B, I, H, W]` with `weight` `[O, I, k, k]`, stride `s` and zero padding
+/// `p` on both axes: `[B, O, (H + 2p − k)/s + 1, (W + 2p − k)/s + 1]`. Equal to burn's
+/// `conv2d` up to rounding; on flex it runs our kernels (module doc).
+pub fn conv2d(x: Tensor<4>, weight: Tensor<4>, stride: usize, padding: usize) -> Tensor<4> {
+    if !on_flex(&x) {
+        let options = conv_options(stride, padding);
+        return burn::tensor::module::conv2d(x, weight, None, options);
+    }
+    let y = <burn::backend::Dispatch as DenseConvOps>::dense_conv2d(
+        x.into_dispatch(),
+        weight.into_dispatch(),
+        stride,
+        padding,
+    );
+    Tensor::from_dispatch(y)
+}
+
+/// Transposed convolution of `x` `[B, I, H, W]` with `weight` `[I, O, k, k]`, stride `s`,
+/// padding `p`: `[B, O, (H − 1)·s − 2p + k, (W − 1)·s − 2p + k]`. Equal to burn's
+/// `conv_transpose2d` up to rounding; on flex it runs our kernels (module doc).
+pub fn conv_transpose2d(
+    x: Tensor<4>,
+    weight: Tensor<4>,
+    stride: usize,
+    padding: usize,
+) -> Tensor<4> {
+    if !on_flex(&x) {
+        let options = conv_transpose_options(stride, padding);
+        return burn::tensor::module::conv_transpose2d(x, weight, None, options);
+    }
+    let y = <burn::backend::Dispatch as DenseConvOps>::dense_conv_transpose2d(
+        x.into_dispatch(),
+        weight.into_dispatch(),
+        stride,
+        padding,
+    );
+    Tensor::from_dispatch(y)
+}
