@@ -3,7 +3,7 @@
 //! `../shared`) against a 100K-point scan, with everything an iteration does — both k-d
 //! searches, normals, pruned Chamfer + edge + Laplacian, backward, the Adam update.
 //! `register_stage2_step` is the same for stage 2 (offsets along fixed normals);
-//! `register_stage1_step_cold` is stage 1 with cold nearest-neighbour searches.
+//! `register_stage1_step_warm` is stage 1 with warm-started nearest-neighbour searches.
 //!
 //! `cargo bench --bench registration`. Compare with `../shared/peer/registration_bench.py
 //! --variant ckdtree --subdiv 90` (81,002 vertices) run in the same session.
@@ -60,11 +60,11 @@ fn bench_registration(c: &mut Criterion) {
     let registration = Registration::new(&template, &scan, &free, &free, &config, &device).unwrap();
     let mut group = c.benchmark_group("registration");
     group.sample_size(10);
-    // The same iteration with cold nearest-neighbour searches (no warm start from the
-    // previous iteration's correspondences): the before/after of that optimisation.
-    let mut cold = registration.stage1().unwrap().with_warm_start(false);
-    group.bench_function("register_stage1_step_cold", |b| {
-        b.iter(|| black_box(cold.step().unwrap()))
+    // The same iteration with nearest-neighbour searches warm-started from the previous
+    // iteration's correspondences (`StageFitter::with_warm_start`), for the ratio.
+    let mut warm = registration.stage1().unwrap().with_warm_start(true);
+    group.bench_function("register_stage1_step_warm", |b| {
+        b.iter(|| black_box(warm.step().unwrap()))
     });
     let mut stage1 = registration.stage1().unwrap();
     group.bench_function("register_stage1_step", |b| {

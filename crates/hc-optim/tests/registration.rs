@@ -240,7 +240,7 @@ fn the_config_round_trips_through_toml_with_paper_defaults() {
     assert!(toml::from_str::<RegistrationConfig>("no_such_field = 1").is_err());
 }
 
-/// Warm-started nearest-neighbour searches (the default) change nothing: every loss term
+/// Warm-started nearest-neighbour searches (an option) change nothing: every loss term
 /// and the offsets after each iteration equal those of cold searches, bitwise, with pairs
 /// pruned by distance (a tight `max_dist2`, so the search cut-off is exercised) and normals.
 #[test]
@@ -253,8 +253,8 @@ fn warm_started_searches_give_the_cold_iterations_exactly() {
     // ~ (6 mm)² in working units: the bulge's pairs start pruned and enter as it grows.
     cfg.stage1.max_dist2 = 0.5;
     let reg = Registration::new(&t, &scan, &all, &all, &cfg, &device).unwrap();
-    let mut warm = reg.stage1().unwrap();
-    let mut cold = reg.stage1().unwrap().with_warm_start(false);
+    let mut warm = reg.stage1().unwrap().with_warm_start(true);
+    let mut cold = reg.stage1().unwrap();
     for i in 0..12 {
         let (a, b) = (warm.step().unwrap(), cold.step().unwrap());
         assert_eq!(a, b, "iteration {i}");

@@ -539,8 +539,8 @@ impl ChamferTarget {
     }
 
     /// [`Self::correspondences`] warm-started from the previous call's answer `previous`
-    /// (see [`crate::spatial::PointIndex::nearest_batch_warm`]): each point's previous
-    /// neighbour bounds its search. `previous` directions that are absent or of the wrong
+    /// (see [`crate::spatial::PointIndex::nearest_batch_warm`]): a point whose previous
+    /// neighbour is now beyond `cutoff2` searches only within `cutoff2`. `previous` directions that are absent or of the wrong
     /// length are searched cold. `cutoff2`: pairs at squared distance `≥ cutoff2` may get
     /// any neighbour farther than `cutoff2` instead of the nearest (for a Chamfer pruned
     /// at `cutoff2`, which drops them anyway); `None`: every neighbour is the nearest.

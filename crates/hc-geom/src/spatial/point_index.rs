@@ -133,57 +133,41 @@ impl PointIndex {
     /// [`PointIndex::nearest`] warm-started from a previous answer: `hint` is an index
     /// (`< N`) believed to be near `q` — typically `q`'s nearest point in the previous
     /// iteration of an optimisation, when the points or the queries have moved a little.
-    /// Its current distance `r² = ‖points[hint] − q‖²` bounds the true nearest distance,
-    /// so the k-d search (kiddo's `nearest_n(1).within(r²)`) prunes every cell farther
-    /// than `r²` from the start instead of discovering the bound while it descends.
     ///
     /// `cutoff2`: a squared distance at which the caller stops caring (a Chamfer that
-    /// prunes pairs with `d² ≥ cutoff2`). With it the search is bounded by
-    /// `min(r², cutoff2)` as well.
+    /// prunes pairs with `d² ≥ cutoff2`). When the hint is farther than that, the search is
+    /// bounded by `cutoff2` (kiddo's `nearest_n(1).within(cutoff2)`), which prunes every
+    /// cell beyond it — cheap for a query far from the cloud, the case the warm start is
+    /// for (scan points with no template nearby).
     ///
     /// Returns, exactly as [`PointIndex::nearest`] does (up to ties): the nearest point,
     /// whenever its distance is `< cutoff2` (always, without a cutoff). Otherwise (only
     /// with a cutoff) some point at distance `> cutoff2 · (1 + 1e-5)` — `hint`, or the
     /// nearest point; callers that prune pairs at `d² ≥ cutoff2` cannot tell the
-    /// difference (the margin covers recomputing `d²` in another order or in f64). `dist2` is always the
-    /// returned point's own distance (our rounding, as in [`Neighbor`]).
+    /// difference (the margin covers recomputing `d²` in another order or in f64). `dist2`
+    /// is always the returned point's own distance (our rounding, as in [`Neighbor`]).
+    /// Kiddo's distance may differ from ours by a few ulps, so the bound is widened by a
+    /// relative `1e-5` (≫ the ≤ 6ε difference of two f32 sums of three squares). A
+    /// `hint ≥ N` (e.g. `u32::MAX`, "none") gives the cold query. A non-finite `q` gets
+    /// [`Neighbor::NONE`].
     ///
-    /// Exactness with rounding: kiddo's distance may differ from ours by a few ulps, so
-    /// both bounds are widened by a relative `1e-5` (≫ the ≤ 6ε difference of two f32
-    /// sums of three squares); should the widened search still come back empty where our
-    /// numbers say it cannot, the query is repeated cold. A `hint ≥ N` (e.g. `u32::MAX`,
-    /// "none") gives the cold query. A non-finite `q` gets [`Neighbor::NONE`].
-    ///
-    /// Speed: on `benches/registration.rs` (80K template vertices ↔ 100K scan points,
-    /// consecutive Adam iterations, no pair beyond the cutoff) this is **no faster** than
-    /// the cold query — medians 103–134 ms per iteration warm vs 98–130 ms cold, alternating
-    /// runs on the loaded 2-core machine, 2026-12-17: kiddo's `nearest_one` already finds a
-    /// near-final bound in the query's own leaf, and its bounded `nearest_n` path costs more
-    /// per node, cancelling the pruning. What the bound does buy is cheap queries far from
-    /// the cloud under a cutoff (scan points with no template nearby).
+    /// Why the hint does not bound every search: kiddo's `nearest_one` finds a near-final
+    /// bound in the query's own leaf anyway, and its bounded `nearest_n` path costs more per
+    /// node (a result collection, a sort): with the hint's distance as the bound of every
+    /// query, `register_stage1_step` took 142–147 ms against 119–129 ms cold (alternating
+    /// runs, 2026-12-17, loaded 2-core machine).
     pub fn nearest_warm(&self, q: Vec3, hint: u32, cutoff2: Option<f32>) -> Neighbor {
         if !q.is_finite() {
             return Neighbor::NONE;
         }
         if hint as usize >= self.points.len() {
-            return match cutoff2 {
-                Some(c) => self.nearest_within(q, c).unwrap_or_else(|| self.nearest(q)),
-                None => self.nearest(q),
-            };
+            return self.nearest(q);
         }
         let start = self.neighbor(hint, q);
-        let r2 = start.dist2;
-        let (bound, capped) = match cutoff2 {
-            Some(c) if r2 > widen(c) => (c, true),
-            _ => (r2, false),
-        };
-        match self.nearest_within(q, bound) {
-            Some(hit) => hit,
+        match cutoff2 {
             // Nothing within the cutoff: the hint (farther than the cutoff) stands in.
-            None if capped => start,
-            // Cannot happen (the hint itself is within `r²`), short of rounding beyond
-            // the widening: answer cold.
-            None => self.nearest(q),
+            Some(c) if start.dist2 > widen(c) => self.nearest_within(q, c).unwrap_or(start),
+            _ => self.nearest(q),
         }
     }
 

@@ -129,7 +129,7 @@ impl<'a> StageFitter<'a> {
             iteration: 0,
             scale,
             warm: (None, None),
-            warm_start: true,
+            warm_start: false,
         })
     }
 
@@ -145,8 +145,12 @@ impl<'a> StageFitter<'a> {
     }
 
     /// Whether the Chamfer searches start from the previous iteration's correspondences
-    /// (default `true`; the loss and its gradient are the same either way, see
-    /// `ChamferTarget::chamfer_warm` — `false` only measures the difference).
+    /// (default `false`; the loss and its gradient are the same either way, see
+    /// `ChamferTarget::chamfer_warm`). Warm searches bound the queries whose previous pair
+    /// lies beyond `max_dist2` by that distance, which can pay off on scans with many points
+    /// far from the template; everywhere else they cost one more random read per query:
+    /// `register_stage1_step` (no far points) measured 156–170 ms warm against 141–144 ms
+    /// cold (alternating runs, 2026-12-17, loaded 2-core machine).
     pub fn with_warm_start(mut self, on: bool) -> Self {
         self.warm_start = on;
         self.warm = (None, None);
