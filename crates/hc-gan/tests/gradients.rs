@@ -13,6 +13,7 @@ use hc_gan::layers::fir::{blur, blur_input_vjp, downsample2d, upsample2d, upsamp
 use hc_gan::layers::mbstd::{minibatch_stddev, minibatch_stddev_input_vjp};
 use hc_gan::layers::modconv::{ModconvForm, modulated_conv2d};
 use hc_gan::layers::modconv_vjp::modulated_conv2d_vjp;
+use hc_gan::layers::scaled_lrelu::scaled_leaky_relu;
 use hc_gan::pl::{path_jacobian_transpose, path_length_penalty};
 use hc_gan::r1::r1_penalty;
 use hc_gan::rng::tensor_from_f64;
@@ -259,6 +260,38 @@ proptest! {
         }
         prop_assert_eq!(ours.0.len(), burns.0.len());
         prop_assert_eq!(ours.1.len(), burns.1.len());
+    }
+
+    /// The fused activation `clamp(g · lrelu(x), ±c)`: its gradient against central
+    /// differences, and values and gradient against burn's composition (leaky ReLU, gain,
+    /// clamp) — with and without a clamp that clips some of the values.
+    #[test]
+    fn scaled_leaky_relu_gradients(
+        seed in 0u64..1000, n in 1usize..4, c in 1usize..5, h in 1usize..6,
+        gain in 0.5f64..2.0, clamp in proptest::option::of(0.5f64..2.0),
+    ) {
+        let d = dev();
+        let x = randn(seed, [n, c, h, 3], &d);
+        // Piecewise linear: central differences are exact unless a kink lies within ε (the
+        // seeds are fixed and none does); components below 1e-3 of the largest are
+        // compared at that scale (their rounding, ~1e-16·|f|/ε, is absolute).
+        let linear = GradCheckOptions { eps: 1e-4, scale_floor: 1e-3, ..opts() };
+        let f = |x| project(scaled_leaky_relu(x, gain, clamp), seed + 1);
+        let r = check_gradient(f, &x, &linear).unwrap();
+        prop_assert!(r.within(TOL).is_ok(), "{}", r.within(TOL).unwrap_err());
+        let run = |f: &dyn Fn(Tensor<4>) -> Tensor<4>| {
+            let xg = x.clone().require_grad();
+            let y = f(xg.clone());
+            let grads = project(y.clone(), seed + 1).backward();
+            (to_f64_vec(y).unwrap(), to_f64_vec(xg.grad(&grads).unwrap()).unwrap())
+        };
+        let ours = run(&|x| scaled_leaky_relu(x, gain, clamp));
+        let burns = run(&|x| {
+            let y = burn::tensor::activation::leaky_relu(x, 0.2) * gain;
+            match clamp { Some(c) => y.clamp(-c, c), None => y }
+        });
+        prop_assert_eq!(&ours.0, &burns.0);
+        prop_assert_eq!(&ours.1, &burns.1);
     }
 
     /// The dense convolution and transposed convolution, whose weight gradient is our im2col

@@ -1,15 +1,17 @@
 //! Bias, activation, gain and clamp (`bias_act` of StyleGAN2-ADA).
 
 use burn::tensor::Tensor;
-use burn::tensor::activation::leaky_relu;
+
+use super::scaled_lrelu::scaled_leaky_relu;
 
 /// Negative slope of every leaky ReLU in StyleGAN2.
 pub const LRELU_SLOPE: f64 = 0.2;
 /// Gain after a leaky ReLU that keeps the signal's second moment (He et al. 2015).
 pub const LRELU_GAIN: f64 = std::f64::consts::SQRT_2;
 
-/// `clamp(gain · act(x + b), ±clamp)` with `act` leaky ReLU (slope 0.2) or identity;
-/// `clamp = None` (or non-finite) leaves values unclamped.
+/// `clamp(gain · act(x + b), ±clamp)` with `act` leaky ReLU (slope 0.2, then one fused
+/// operation with the gain and clamp: [`scaled_leaky_relu`]) or identity; `clamp = None` (or
+/// non-finite) leaves values unclamped. `gain > 0`.
 ///
 /// `x`: `[N, C, ...]` with `D` dims, `b`: `[C]`.
 pub fn bias_act<const D: usize>(
@@ -29,7 +31,7 @@ pub fn bias_act<const D: usize>(
         None => x,
     };
     if lrelu {
-        x = leaky_relu(x, LRELU_SLOPE);
+        return scaled_leaky_relu(x, gain, clamp);
     }
     if gain != 1.0 {
         x = x * gain;

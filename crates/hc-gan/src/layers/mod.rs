@@ -11,6 +11,7 @@ pub mod mbstd;
 pub mod modconv;
 pub mod modconv_vjp;
 pub mod noise;
+pub mod scaled_lrelu;
 
 pub use equalized::{EqualizedConv2d, EqualizedLinear};
 pub use noise::NoiseMode;
