@@ -91,8 +91,9 @@ fn shifted_correlation<T: Scalar>(
         .to_contiguous()
 }
 
-/// `x` `[B, C, H, W]` → `[C, row_len]`: channel `c`'s planes side by side, each placed at
-/// `offset` in a zero `H_p × W_p` grid, then zeros up to `row_len`; rows filled in parallel.
+/// `x` `[B, C, H, W]` → `[C, row_len]`: channel `c`'s planes side by side, each with its
+/// top-left corner at `(oh, ow)` in a zero `H_p × W_p` grid, then zeros up to `row_len`; rows
+/// filled in parallel.
 fn pad_to_grid<T: Scalar>(
     x: &FlexTensor,
     [hp, wp]: [usize; 2],
