@@ -25,7 +25,7 @@
 
 use burn::backend::ops::ModuleOps;
 use burn::backend::tensor::FloatTensor;
-use burn::backend::{Backend, DispatchDevice, Flex, TensorMetadata, backend_extension};
+use burn::backend::{Backend, Flex, TensorMetadata, backend_extension};
 use burn::tensor::Tensor;
 use burn::tensor::ops::{ConvOptions, ConvTransposeOptions};
 use burn_autodiff::Autodiff;
@@ -36,6 +36,7 @@ use burn_autodiff::ops::{Backward, Ops, OpsKind, binary};
 use burn_flex::FlexTensor;
 
 use super::conv_flex;
+use super::on_flex;
 
 fn conv_options(stride: usize, padding: usize) -> ConvOptions<2> {
     ConvOptions::new([stride, stride], [padding, padding], [1, 1], 1)
@@ -211,11 +212,6 @@ impl<B: Backend + DenseConvOps, C: CheckpointStrategy> DenseConvOps for Autodiff
             OpsKind::UnTracked(prep) => prep.finish(y),
         }
     }
-}
-
-/// Whether `x` lives on flex (with or without autodiff), where the extension is registered.
-fn on_flex(x: &Tensor<4>) -> bool {
-    matches!(x.device().inner().as_dispatch(), DispatchDevice::Flex(_))
 }
 
 /// Convolution of `x` `[B, I, H, W]` with `weight` `[O, I, k, k]`, stride `s` and zero padding

@@ -18,7 +18,7 @@
 //! backends take burn's convolution. The kernel is a constant: it receives no gradient.
 
 use burn::backend::tensor::FloatTensor;
-use burn::backend::{Backend, DispatchDevice, Flex, TensorMetadata, backend_extension};
+use burn::backend::{Backend, Flex, TensorMetadata, backend_extension};
 use burn::tensor::Tensor;
 use burn::tensor::ops::ConvOptions;
 use burn_autodiff::Autodiff;
@@ -26,6 +26,8 @@ use burn_autodiff::checkpoint::base::Checkpointer;
 use burn_autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn_autodiff::grads::Gradients;
 use burn_autodiff::ops::{Backward, Ops, OpsKind, unary};
+
+use super::on_flex;
 
 /// The depthwise filter as a backend operation.
 #[backend_extension(Flex, Autodiff)]
@@ -93,11 +95,6 @@ impl<B: Backend + DepthwiseFirOps, C: CheckpointStrategy> DepthwiseFirOps for Au
             OpsKind::UnTracked(prep) => prep.finish(y),
         }
     }
-}
-
-/// Whether `x` lives on flex (with or without autodiff), where the extension is registered.
-fn on_flex(x: &Tensor<4>) -> bool {
-    matches!(x.device().inner().as_dispatch(), DispatchDevice::Flex(_))
 }
 
 /// Depthwise correlation of `x` `[N, C, H, W]` with the constant `kernel` `[C, 1, K, K]` after

@@ -15,3 +15,13 @@ pub mod scaled_lrelu;
 
 pub use equalized::{EqualizedConv2d, EqualizedLinear};
 pub use noise::NoiseMode;
+
+/// Whether `x` lives on flex (with or without autodiff), where the backend extensions
+/// (`conv`, `depthwise_fir`, `scaled_lrelu`) are registered; other devices take burn's
+/// operations.
+fn on_flex<const D: usize>(x: &burn::tensor::Tensor<D>) -> bool {
+    matches!(
+        x.device().inner().as_dispatch(),
+        burn::backend::DispatchDevice::Flex(_)
+    )
+}

@@ -15,7 +15,7 @@
 //! (and dtypes other than f32 / f64) take the composition of burn operations.
 
 use burn::backend::tensor::FloatTensor;
-use burn::backend::{Backend, DispatchDevice, Flex, TensorMetadata, backend_extension};
+use burn::backend::{Backend, Flex, TensorMetadata, backend_extension};
 use burn::tensor::{DType, Tensor, TensorData};
 use burn_autodiff::Autodiff;
 use burn_autodiff::checkpoint::base::Checkpointer;
@@ -26,6 +26,7 @@ use burn_flex::FlexTensor;
 use rayon::prelude::*;
 
 use super::act::LRELU_SLOPE;
+use super::on_flex;
 
 /// The activation and its input gradient as backend operations. `clamp = ∞` does not clamp.
 #[backend_extension(Flex, Autodiff)]
@@ -252,7 +253,7 @@ impl<B: Backend + ScaledLeakyReluOps, C: CheckpointStrategy> ScaledLeakyReluOps 
 /// composition elsewhere.
 pub fn scaled_leaky_relu<const D: usize>(x: Tensor<D>, gain: f64, clamp: Option<f64>) -> Tensor<D> {
     let clamp = clamp.filter(|c| c.is_finite()).unwrap_or(f64::INFINITY);
-    if !matches!(x.device().inner().as_dispatch(), DispatchDevice::Flex(_)) {
+    if !on_flex(&x) {
         let y = burn::tensor::activation::leaky_relu(x, LRELU_SLOPE) * gain;
         return if clamp.is_finite() {
             y.clamp(-clamp, clamp)
