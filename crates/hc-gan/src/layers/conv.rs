@@ -1,21 +1,27 @@
 //! Dense convolution and transposed convolution (groups 1, dilation 1, the same stride and
-//! padding on both axes) as autodiff operations whose weight gradient is a flex kernel of our
-//! own.
+//! padding on both axes) as autodiff operations that run our own flex kernels.
 //!
 //! Both weight gradients are one correlation. For `y = conv(x, w)` with stride `s` and
 //! padding `p`, `∂L/∂w[o, i, u, v] = Σ_{b,h,w} g[b, o, h, w] · x[b, i, s·h + u − p, s·w + v − p]`;
 //! for `y = convᵀ(x, w)`, `∂L/∂w[i, o, u, v] = Σ_{b,h,w} x[b, i, h, w] · g[b, o, s·h + u − p,
 //! s·w + v − p]`. The input gradients are each other: `∂L/∂x` of a convolution is the
-//! transposed convolution of `g` with the same weight, and vice versa.
+//! transposed convolution of `g` with the same weight, and vice versa; at stride 1 a
+//! transposed convolution is the convolution with the flipped, transposed kernel and padding
+//! `k − 1 − p`.
 //!
-//! Why an operation of our own: burn's generic weight gradient — flex has no override — is a
-//! convolution whose *output* is the `k × k` kernel, which flex runs as one `n = k²` gemm per
-//! input channel after re-laying the whole output gradient out channel-last on one thread.
-//! [`super::conv_flex`] computes it as `k²` shifted gemms on a zero-padded grid (stride 1) or
-//! one gemm over an im2col buffer (other strides). Measured (release, 2 threads, medians of 9,
-//! batch 8): forward + weight gradient of the 3 × 3 convolution 64 → 64 at 64² 169 → 107 ms,
-//! 128 → 128 at 32² 101 → 67 ms; the 1 × 1 stride-2 skip 64 → 128 at 64² 59 → 28 ms. The
-//! forward and input-gradient convolutions stay flex's (`conv2d`, `conv_transpose2d`).
+//! On flex:
+//! - every forward convolution, every stride-1 transposed convolution and every stride-1
+//!   input gradient is [`super::conv_gemm`]'s tiled NCHW im2col gemm (flex's re-lays input
+//!   and kernel channel-last on one thread per call and scatters its results back);
+//! - both weight gradients are [`super::conv_flex`]'s correlation: `k²` shifted gemms on a
+//!   zero-padded grid (stride 1) or one gemm over an im2col buffer (other strides), where
+//!   burn's generic weight gradient — flex has no override — runs one `n = k²` gemm per input
+//!   channel after a single-threaded channel-last re-layout of the output gradient. Measured
+//!   (release, 2 threads, medians of 9, batch 8): forward + weight gradient of the 3 × 3
+//!   convolution 64 → 64 at 64² 169 → 107 ms, 128 → 128 at 32² 101 → 67 ms; the 1 × 1
+//!   stride-2 skip 64 → 128 at 64² 59 → 28 ms;
+//! - the stride-2 transposed convolution (G's upsampling) and the stride-2 input gradient
+//!   stay flex's (`conv_transpose2d`, col2im).
 //!
 //! Registered as a burn backend extension for flex, with and without autodiff; other backends
 //! (and dtypes other than f32 / f64) take burn's operations. The backward passes are
@@ -35,8 +41,8 @@ use burn_autodiff::grads::Gradients;
 use burn_autodiff::ops::{Backward, Ops, OpsKind, binary};
 use burn_flex::FlexTensor;
 
-use super::conv_flex;
 use super::on_flex;
+use super::{conv_flex, conv_gemm};
 
 fn conv_options(stride: usize, padding: usize) -> ConvOptions<2> {
     ConvOptions::new([stride, stride], [padding, padding], [1, 1], 1)
@@ -69,6 +75,17 @@ pub trait DenseConvOps: Backend {
         Self::conv_transpose2d(x, weight, None, conv_transpose_options(stride, padding))
     }
 
+    /// `∂L/∂x` `[B, I, H, W]` of [`Self::dense_conv2d`] (`x` gives its shape).
+    fn dense_conv2d_x_grad(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        grad: FloatTensor<Self>,
+        stride: usize,
+        padding: usize,
+    ) -> FloatTensor<Self> {
+        Self::conv2d_x_backward(x, weight, grad, conv_options(stride, padding))
+    }
+
     /// `∂L/∂weight` `[O, I, k, k]` of [`Self::dense_conv2d`].
     fn dense_conv2d_weight_grad(
         x: FloatTensor<Self>,
@@ -93,7 +110,58 @@ pub trait DenseConvOps: Backend {
     }
 }
 
+/// The stride-1 transposed convolution of `x` with `weight` `[A, C, k, k]` and padding `p`,
+/// as the convolution with the flipped, transposed kernel and padding `k − 1 − p`; `None`
+/// where that does not apply (another stride, `p ≥ k`, another dtype).
+fn flex_transposed_as_conv(
+    x: &FlexTensor,
+    weight: &FlexTensor,
+    stride: usize,
+    padding: usize,
+) -> Option<FlexTensor> {
+    let k = weight.shape()[2];
+    if stride != 1 || padding >= k {
+        return None;
+    }
+    conv_gemm::conv2d(x, &conv_gemm::flip_transpose(weight)?, 1, k - 1 - padding)
+}
+
 impl DenseConvOps for Flex {
+    fn dense_conv2d(
+        x: FlexTensor,
+        weight: FlexTensor,
+        stride: usize,
+        padding: usize,
+    ) -> FlexTensor {
+        conv_gemm::conv2d(&x, &weight, stride, padding)
+            .unwrap_or_else(|| Flex::conv2d(x, weight, None, conv_options(stride, padding)))
+    }
+
+    fn dense_conv_transpose2d(
+        x: FlexTensor,
+        weight: FlexTensor,
+        stride: usize,
+        padding: usize,
+    ) -> FlexTensor {
+        flex_transposed_as_conv(&x, &weight, stride, padding).unwrap_or_else(|| {
+            let options = conv_transpose_options(stride, padding);
+            Flex::conv_transpose2d(x, weight, None, options)
+        })
+    }
+
+    fn dense_conv2d_x_grad(
+        x: FlexTensor,
+        weight: FlexTensor,
+        grad: FlexTensor,
+        stride: usize,
+        padding: usize,
+    ) -> FlexTensor {
+        // At stride 1 the input gradient is the transposed convolution of `grad`.
+        flex_transposed_as_conv(&grad, &weight, stride, padding).unwrap_or_else(|| {
+            Flex::conv2d_x_backward(x, weight, grad, conv_options(stride, padding))
+        })
+    }
+
     fn dense_conv2d_weight_grad(
         x: FlexTensor,
         weight: FlexTensor,
@@ -150,7 +218,7 @@ impl<B: Backend + DenseConvOps, C: CheckpointStrategy> DenseConvOps for Autodiff
                     ops.parents,
                     ops.node,
                     grads,
-                    |g| B::conv2d_x_backward(x, weight, g, conv_options(s, p)),
+                    |g| B::dense_conv2d_x_grad(x, weight, g, s, p),
                     |g| B::dense_conv2d_weight_grad(x2, w2, g, s, p),
                 );
             }

@@ -26,20 +26,7 @@ use burn::tensor::{DType, Shape, TensorData};
 use burn_flex::{FlexTensor, Layout};
 use rayon::prelude::*;
 
-/// Element types the kernels run on.
-trait Scalar: burn::tensor::Element + bytemuck::Pod + Default + Send + Sync {}
-impl Scalar for f32 {}
-impl Scalar for f64 {}
-
-macro_rules! by_dtype {
-    ($dtype:expr, $f:ident ( $($arg:expr),* )) => {
-        match $dtype {
-            DType::F32 => Some($f::<f32>($($arg),*)),
-            DType::F64 => Some($f::<f64>($($arg),*)),
-            _ => None,
-        }
-    };
-}
+use super::conv_gemm::{Scalar, by_dtype, im2col_row};
 
 /// `out[p, q, u, v] = Σ_{b,h,w} a[b, p, h, w] · src[b, q, s·h + u − p_, s·w + v − p_]` (zero
 /// outside `src`): `a` `[B, P, H, W]`, `src` `[B, Q, H_s, W_s]` → `[P, Q, k, k]`, where
@@ -155,25 +142,9 @@ fn im2col<T: Scalar>(
         .enumerate()
         .for_each(|(row, out)| {
             let (c, u, v) = (row / (k * k), (row / k) % k, row % k);
-            // The output columns whose input column s·w + v − p lies inside [0, ws).
-            let w_begin = p.saturating_sub(v).div_ceil(s).min(wo);
-            let w_end = (ws + p).saturating_sub(v).div_ceil(s).clamp(w_begin, wo);
-            if w_begin == w_end {
-                return;
-            }
-            for bi in 0..b {
+            for (bi, dst) in out.chunks_exact_mut(ho * wo).enumerate() {
                 let plane = &src[(bi * q + c) * hs * ws..][..hs * ws];
-                for hi in 0..ho {
-                    let ih = (s * hi + u) as isize - p as isize;
-                    if ih < 0 || ih >= hs as isize {
-                        continue;
-                    }
-                    let line = &plane[ih as usize * ws..][..ws];
-                    let dst = &mut out[(bi * ho + hi) * wo..][..wo];
-                    for wi in w_begin..w_end {
-                        dst[wi] = line[s * wi + v - p];
-                    }
-                }
+                im2col_row(plane, [hs, ws], [u, v], s, p, 0..ho, dst);
             }
         });
     col

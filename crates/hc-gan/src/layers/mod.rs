@@ -4,6 +4,7 @@
 pub mod act;
 pub mod conv;
 mod conv_flex;
+mod conv_gemm;
 pub mod depthwise_fir;
 pub mod equalized;
 pub mod fir;
