@@ -9,19 +9,20 @@
 //! transposed convolution is the convolution with the flipped, transposed kernel and padding
 //! `k − 1 − p`.
 //!
-//! On flex:
+//! On flex (all three kernels are tiled im2col gemms on NCHW planes, the tiles in parallel
+//! with a single-threaded gemm each):
 //! - every forward convolution, every stride-1 transposed convolution and every stride-1
-//!   input gradient is [`super::conv_gemm`]'s tiled NCHW im2col gemm (flex's re-lays input
-//!   and kernel channel-last on one thread per call and scatters its results back);
-//! - both weight gradients are [`super::conv_flex`]'s correlation: `k²` shifted gemms on a
-//!   zero-padded grid (stride 1) or one gemm over an im2col buffer (other strides), where
-//!   burn's generic weight gradient — flex has no override — runs one `n = k²` gemm per input
-//!   channel after a single-threaded channel-last re-layout of the output gradient. Measured
-//!   (release, 2 threads, medians of 9, batch 8): forward + weight gradient of the 3 × 3
-//!   convolution 64 → 64 at 64² 169 → 107 ms, 128 → 128 at 32² 101 → 67 ms; the 1 × 1
-//!   stride-2 skip 64 → 128 at 64² 59 → 28 ms;
+//!   input gradient is [`super::conv_gemm`]'s: flex's own convolution re-lays input and
+//!   kernel channel-last on one thread per call, zeroes a column and a result tile per 512
+//!   outputs and scatters the results back. Forward, batch 8, medians of 7 alternating
+//!   rounds: 3 × 3 64 → 64 at 64² 42.4 → 22.4 ms, 128 → 128 at 32² 26.3 → 16.5 ms,
+//!   256 → 256 at 16² 18.5 → 15.3 ms, 3 × 3 stride 2 64 → 128 at 65² 30.6 → 12.5 ms;
+//! - both weight gradients are [`super::conv_weight_grad`]'s correlation (burn's generic
+//!   weight gradient — flex has no override — runs one `n = k²` gemm per input channel after a
+//!   single-threaded channel-last re-layout of the output gradient: 2–4× slower);
 //! - the stride-2 transposed convolution (G's upsampling) and the stride-2 input gradient
-//!   stay flex's (`conv_transpose2d`, col2im).
+//!   stay flex's (`conv_transpose2d`, col2im; 81–102 GF/s against our stride-1
+//!   convolution's 100–112 at the same FLOPs, measured).
 //!
 //! Registered as a burn backend extension for flex, with and without autodiff; other backends
 //! (and dtypes other than f32 / f64) take burn's operations. The backward passes are
@@ -42,7 +43,7 @@ use burn_autodiff::ops::{Backward, Ops, OpsKind, binary};
 use burn_flex::FlexTensor;
 
 use super::on_flex;
-use super::{conv_flex, conv_gemm};
+use super::{conv_gemm, conv_weight_grad};
 
 fn conv_options(stride: usize, padding: usize) -> ConvOptions<2> {
     ConvOptions::new([stride, stride], [padding, padding], [1, 1], 1)
@@ -170,7 +171,7 @@ impl DenseConvOps for Flex {
         padding: usize,
     ) -> FlexTensor {
         let k = weight.shape()[2];
-        conv_flex::weight_correlation(&grad, &x, k, stride, padding).unwrap_or_else(|| {
+        conv_weight_grad::weight_correlation(&grad, &x, k, stride, padding).unwrap_or_else(|| {
             Flex::conv2d_weight_backward(x, weight, grad, conv_options(stride, padding))
         })
     }
@@ -183,7 +184,7 @@ impl DenseConvOps for Flex {
         padding: usize,
     ) -> FlexTensor {
         let k = weight.shape()[2];
-        conv_flex::weight_correlation(&x, &grad, k, stride, padding).unwrap_or_else(|| {
+        conv_weight_grad::weight_correlation(&x, &grad, k, stride, padding).unwrap_or_else(|| {
             let options = conv_transpose_options(stride, padding);
             Flex::conv_transpose2d_weight_backward(x, weight, grad, options)
         })

@@ -27,7 +27,7 @@ use rayon::prelude::*;
 
 /// Element types the flex kernels run on.
 pub(super) trait Scalar:
-    burn::tensor::Element + bytemuck::Pod + Default + Send + Sync + 'static
+    burn::tensor::Element + bytemuck::Pod + Default + std::ops::AddAssign + Send + Sync + 'static
 {
     const ONE: Self;
 }
@@ -55,7 +55,7 @@ pub(super) use by_dtype;
 /// 8, medians of 7 alternating rounds: from 2¹⁵ to 2²⁰ the time changes by under 10 % at 64²
 /// and 32², 2¹⁸ is the fastest or within 3 % of it everywhere, and tiles under 2¹⁶ lose up
 /// to 2× on 8² maps (a gemm per output row).
-const TILE_ELEMS: usize = 1 << 18;
+pub(super) const TILE_ELEMS: usize = 1 << 18;
 
 /// Convolution of `x` `[B, I, H, W]` with `weight` `[O, I, k, k]`, stride `s`, zero padding
 /// `p`: `[B, O, (H + 2p − k)/s + 1, (W + 2p − k)/s + 1]`. `None` for a dtype other
@@ -94,10 +94,18 @@ fn flip_transpose_typed<T: Scalar>(weight: &FlexTensor) -> FlexTensor {
     FlexTensor::from_data(TensorData::new(out, [c, a, k, k]))
 }
 
-/// A pointer the tiles write disjoint parts of the output through.
+/// Output rows per tile for `H_o × W_o` maps whose columns are `depth` long: as many as fit
+/// `tile_elems` column-buffer elements (at least one), balanced over the tiles that takes — 8
+/// rows in tiles of at most 7 are 4 + 4, not 7 + 1.
+pub(super) fn tile_rows(ho: usize, wo: usize, depth: usize, tile_elems: usize) -> usize {
+    let most = (tile_elems / (depth * wo).max(1)).clamp(1, ho.max(1));
+    ho.div_ceil(ho.div_ceil(most).max(1)).max(1)
+}
+
+/// A pointer the tasks write disjoint parts of the output through.
 #[derive(Clone, Copy)]
-struct OutPtr<T>(*mut T);
-// SAFETY: every tile writes a disjoint set of elements (its band of rows, in every plane).
+pub(super) struct OutPtr<T>(pub(super) *mut T);
+// SAFETY: every task writes a disjoint set of elements (its users' SAFETY notes say which).
 unsafe impl<T: Send> Send for OutPtr<T> {}
 unsafe impl<T: Send> Sync for OutPtr<T> {}
 
@@ -106,7 +114,7 @@ impl<T> OutPtr<T> {
     ///
     /// # Safety
     /// `offset` must lie inside the allocation.
-    unsafe fn at(self, offset: usize) -> *mut T {
+    pub(super) unsafe fn at(self, offset: usize) -> *mut T {
         unsafe { self.0.add(offset) }
     }
 }
@@ -127,10 +135,8 @@ fn conv2d_tiled<T: Scalar>(
     let depth = i * k * k;
     let plane = ho * wo;
     let direct = k == 1 && s == 1 && p == 0;
-    let rows_per_tile = (tile_elems / (depth * wo).max(1)).clamp(1, ho.max(1));
+    let rows_per_tile = tile_rows(ho, wo, depth, tile_elems);
     let tiles = ho.div_ceil(rows_per_tile);
-    // The same number of tiles, balanced: 8 rows in tiles of at most 7 are 4 + 4, not 7 + 1.
-    let rows_per_tile = ho.div_ceil(tiles.max(1));
     let mut out = vec![T::default(); b * o * plane];
     if out.is_empty() || depth == 0 {
         return FlexTensor::from_data(TensorData::new(out, Shape::new([b, o, ho, wo])));

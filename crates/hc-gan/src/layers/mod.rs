@@ -3,8 +3,8 @@
 
 pub mod act;
 pub mod conv;
-mod conv_flex;
 mod conv_gemm;
+mod conv_weight_grad;
 pub mod depthwise_fir;
 pub mod equalized;
 pub mod fir;
