@@ -27,7 +27,14 @@ use rayon::prelude::*;
 
 /// Element types the flex kernels run on.
 pub(super) trait Scalar:
-    burn::tensor::Element + bytemuck::Pod + Default + std::ops::AddAssign + Send + Sync + 'static
+    burn::tensor::Element
+    + num_traits::Float
+    + bytemuck::Pod
+    + Default
+    + std::ops::AddAssign
+    + Send
+    + Sync
+    + 'static
 {
     const ONE: Self;
 }

@@ -14,9 +14,17 @@
 //! gradient, was slower than burn's: flex's strided `slice_assign` costs more than it saves;
 //! the resampling filters stay burn convolutions.)
 //!
+//! On flex, a kernel that is the same `a bᵀ` in every channel — every FIR filter here — runs
+//! as two 1-D passes ([`super::separable_fir`]); others take flex's depthwise convolution.
+//! Measured (release, 2 threads, medians of 15, alternating in one process), the blur at the
+//! discriminator's shapes, forward: `[8, 64, 65, 65]` 6.09 → 4.39 ms, `[8, 64, 64, 64]`
+//! padded (1, 2) 6.03 → 3.58 ms, `[8, 256, 17, 17]` 2.16 → 1.23 ms; forward + backward
+//! 15.5 → 13.7, 16.8 → 9.9, 5.0 → 3.2 ms.
+//!
 //! Registered as a burn backend extension for flex, with and without autodiff; other
 //! backends take burn's convolution. The kernel is a constant: it receives no gradient.
 
+use burn::backend::ops::ModuleOps;
 use burn::backend::tensor::FloatTensor;
 use burn::backend::{Backend, Flex, TensorMetadata, backend_extension};
 use burn::tensor::Tensor;
@@ -27,7 +35,10 @@ use burn_autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn_autodiff::grads::Gradients;
 use burn_autodiff::ops::{Backward, Ops, OpsKind, unary};
 
+use burn_flex::FlexTensor;
+
 use super::on_flex;
+use super::separable_fir::{separable_factors, separable_fir2d};
 
 /// The depthwise filter as a backend operation.
 #[backend_extension(Flex, Autodiff)]
@@ -45,7 +56,21 @@ pub trait DepthwiseFirOps: Backend {
     }
 }
 
-impl DepthwiseFirOps for Flex {}
+impl DepthwiseFirOps for Flex {
+    fn depthwise_fir2d(
+        x: FlexTensor,
+        kernel: FlexTensor,
+        pad_begin: usize,
+        pad_end: usize,
+    ) -> FlexTensor {
+        separable_factors(&kernel)
+            .and_then(|(a, b)| separable_fir2d(&x, &a, &b, pad_begin, pad_end))
+            .unwrap_or_else(|| {
+                let options = depthwise_options(kernel.shape()[0], pad_begin, pad_end);
+                Flex::conv2d(x, kernel, None, options)
+            })
+    }
+}
 
 /// Stride 1, padding `(begin, end)` on both axes, one group per channel.
 fn depthwise_options(channels: usize, begin: usize, end: usize) -> ConvOptions<2> {
@@ -62,7 +87,7 @@ impl<B: Backend + DepthwiseFirOps, C: CheckpointStrategy> DepthwiseFirOps for Au
         #[derive(Debug)]
         struct DepthwiseFirBackward;
 
-        impl<B: Backend> Backward<B, 1> for DepthwiseFirBackward {
+        impl<B: Backend + DepthwiseFirOps> Backward<B, 1> for DepthwiseFirBackward {
             /// The kernel and `(p₀, p₁)`.
             type State = (B::FloatTensorPrimitive, usize, usize);
 
@@ -74,11 +99,9 @@ impl<B: Backend + DepthwiseFirOps, C: CheckpointStrategy> DepthwiseFirOps for Au
             ) {
                 let (kernel, pad_begin, pad_end) = ops.state;
                 unary::<B, _>(ops.parents, ops.node, grads, |grad| {
-                    let shape = kernel.shape();
-                    let (channels, k) = (shape[0], shape[2]);
+                    let k = kernel.shape()[2];
                     let flipped = B::float_flip(kernel, &[2, 3]);
-                    let adjoint = depthwise_options(channels, k - 1 - pad_begin, k - 1 - pad_end);
-                    B::conv2d(grad, flipped, None, adjoint)
+                    B::depthwise_fir2d(grad, flipped, k - 1 - pad_begin, k - 1 - pad_end)
                 });
             }
         }

@@ -13,6 +13,7 @@ pub mod modconv;
 pub mod modconv_vjp;
 pub mod noise;
 pub mod scaled_lrelu;
+mod separable_fir;
 
 pub use equalized::{EqualizedConv2d, EqualizedLinear};
 pub use noise::NoiseMode;
