@@ -234,11 +234,12 @@ pub(super) fn im2col_row<T: Scalar>(
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
     use proptest::prelude::*;
 
-    fn tensor(seed: u64, shape: [usize; 4]) -> FlexTensor {
+    /// A `[B, C, H, W]` f64 tensor of uniform values in (−1, 1), from `seed`.
+    pub(in crate::layers) fn tensor(seed: u64, shape: [usize; 4]) -> FlexTensor {
         use rand::{Rng, SeedableRng};
         let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
         let n = shape.iter().product();

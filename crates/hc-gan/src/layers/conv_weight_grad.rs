@@ -145,15 +145,8 @@ fn tiled_correlation<T: Scalar>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::layers::conv_gemm::tests::tensor;
     use proptest::prelude::*;
-
-    fn tensor(seed: u64, shape: [usize; 4]) -> FlexTensor {
-        use rand::{Rng, SeedableRng};
-        let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
-        let n = shape.iter().product();
-        let data: Vec<f64> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
-        FlexTensor::from_data(TensorData::new(data, shape))
-    }
 
     /// The correlation as its definition's four nested sums.
     fn naive(a: &FlexTensor, src: &FlexTensor, k: usize, s: usize, p: usize) -> Vec<f64> {

@@ -47,7 +47,8 @@ fn factors_typed<T: Scalar>(kernel: &FlexTensor) -> Option<(FlexTensor, FlexTens
     let (i0, j0) = (top / k, top % k);
     let a: Vec<T> = (0..k).map(|i| first[i * k + j0]).collect();
     let b: Vec<T> = (0..k).map(|j| first[i0 * k + j] / *peak).collect();
-    let tolerance = T::from(64.0).unwrap() * T::epsilon() * peak.abs();
+    let sixty_four = (T::one() + T::one()).powi(6);
+    let tolerance = sixty_four * T::epsilon() * peak.abs();
     let rank_one = (0..k * k).all(|ij| (first[ij] - a[ij / k] * b[ij % k]).abs() <= tolerance);
     rank_one.then(|| {
         let tensor = |v: Vec<T>| FlexTensor::from_data(TensorData::new(v, [k]));
