@@ -25,6 +25,9 @@ use burn::tensor::{DType, Shape, TensorData};
 use burn_flex::FlexTensor;
 use rayon::prelude::*;
 
+use super::shape::{self, ConvGeometry};
+use crate::error::KernelShapeError;
+
 /// Element types the flex kernels run on.
 pub(super) trait Scalar:
     burn::tensor::Element
@@ -65,16 +68,41 @@ pub(super) use by_dtype;
 pub(super) const TILE_ELEMS: usize = 1 << 18;
 
 /// Convolution of `x` `[B, I, H, W]` with `weight` `[O, I, k, k]`, stride `s`, zero padding
-/// `p`: `[B, O, (H + 2p − k)/s + 1, (W + 2p − k)/s + 1]`. `None` for a dtype other
-/// than f32 / f64.
+/// `p`: `[B, O, (H + 2p − k)/s + 1, (W + 2p − k)/s + 1]`. An error for shapes or dtypes that
+/// do not make a convolution ([`ConvGeometry::conv2d`]); `None` for a valid one this kernel
+/// does not run (a non-square kernel, a dtype other than f32 / f64: the caller takes burn's
+/// operation).
 pub(super) fn conv2d(
     x: &FlexTensor,
     weight: &FlexTensor,
     stride: usize,
     pad: usize,
-) -> Option<FlexTensor> {
-    by_dtype!(x.dtype(), conv2d_tiled(x, weight, stride, pad, TILE_ELEMS))
+) -> Result<Option<FlexTensor>, KernelShapeError> {
+    conv2d_with_tiles(x, weight, stride, pad, TILE_ELEMS)
 }
+
+/// [`conv2d`] with tiles of about `tile_elems` column-buffer elements (at least one row); the
+/// tests force many small tiles through it.
+fn conv2d_with_tiles(
+    x: &FlexTensor,
+    weight: &FlexTensor,
+    stride: usize,
+    pad: usize,
+    tile_elems: usize,
+) -> Result<Option<FlexTensor>, KernelShapeError> {
+    let geometry = ConvGeometry::conv2d(OP, &x.shape(), &weight.shape(), stride, pad)?;
+    shape::same_dtype(OP, "weight", weight.dtype(), x.dtype())?;
+    if geometry.square_kernel().is_none() {
+        return Ok(None);
+    }
+    Ok(by_dtype!(
+        x.dtype(),
+        conv2d_tiled(x, weight, &geometry, tile_elems)
+    ))
+}
+
+/// The operation name in shape errors.
+const OP: &str = "conv2d";
 
 /// `weight` `[A, C, k, k]` → `[C, A, k, k]` with both kernel axes reversed:
 /// `out[c, a, u, v] = weight[a, c, k − 1 − u, k − 1 − v]`. A stride-1 transposed convolution
@@ -112,8 +140,10 @@ pub(super) fn tile_rows(ho: usize, wo: usize, depth: usize, tile_elems: usize) -
 /// A pointer the tasks write disjoint parts of the output through.
 #[derive(Clone, Copy)]
 pub(super) struct OutPtr<T>(pub(super) *mut T);
-// SAFETY: every task writes a disjoint set of elements (its users' SAFETY notes say which).
+// SAFETY: the pointer is only written through, and every task writes a disjoint set of
+// elements (its users' SAFETY notes say which), so sending it to another thread races nothing.
 unsafe impl<T: Send> Send for OutPtr<T> {}
+// SAFETY: as for `Send`: shared across tasks, it is used for disjoint writes only.
 unsafe impl<T: Send> Sync for OutPtr<T> {}
 
 impl<T> OutPtr<T> {
@@ -122,25 +152,31 @@ impl<T> OutPtr<T> {
     /// # Safety
     /// `offset` must lie inside the allocation.
     pub(super) unsafe fn at(self, offset: usize) -> *mut T {
+        // SAFETY: the caller guarantees `offset` lies inside the allocation.
         unsafe { self.0.add(offset) }
     }
 }
 
-/// [`conv2d`] with tiles of about `tile_elems` column-buffer elements (at least one row).
+/// The convolution of `x` and `weight` whose validated geometry is `geometry` (a square
+/// kernel), in tiles of about `tile_elems` column-buffer elements (at least one row).
 fn conv2d_tiled<T: Scalar>(
     x: &FlexTensor,
     weight: &FlexTensor,
-    s: usize,
-    p: usize,
+    geometry: &ConvGeometry,
     tile_elems: usize,
 ) -> FlexTensor {
-    let [b, i, h, w] = x.shape().dims();
-    let [o, _, k, _] = weight.shape().dims();
-    let (ho, wo) = ((h + 2 * p - k) / s + 1, (w + 2 * p - k) / s + 1);
+    let [b, i, h, w] = geometry.input_shape();
+    let [_, o, ho, wo] = geometry.output_shape();
+    let k = geometry.square_kernel().expect("a square kernel");
+    let (s, p) = (geometry.stride(), geometry.padding());
     let (x, weight) = (x.to_contiguous(), weight.to_contiguous());
-    let (xd, wd): (&[T], &[T]) = (x.storage(), weight.storage());
     let depth = i * k * k;
     let plane = ho * wo;
+    // Exactly the elements the shapes promise (a contiguous flex tensor holds exactly these;
+    // the slicing would panic on one that did not), so that the gemm's reads below are bounded
+    // by these lengths alone.
+    let xd: &[T] = &x.storage()[..b * i * h * w];
+    let wd: &[T] = &weight.storage()[..o * depth];
     let direct = k == 1 && s == 1 && p == 0;
     let rows_per_tile = tile_rows(ho, wo, depth, tile_elems);
     let tiles = ho.div_ceil(rows_per_tile);
@@ -167,10 +203,19 @@ fn conv2d_tiled<T: Scalar>(
                 }
                 (col.as_ptr(), n)
             };
-            // SAFETY: `dst` points at the band `rows` of image `bi`'s first output plane; the
-            // gemm writes `o` rows of `n` elements at stride `plane`, all inside `out` and
-            // disjoint from every other tile's. `lhs` is `[o, depth]`, `rhs` `[depth, n]` at
-            // row stride `rhs_rs`, both inside their buffers.
+            // SAFETY: the geometry was validated from `x` and `weight`'s shapes
+            // (`ConvGeometry::conv2d`: equal input channels, a k × k kernel with k ≥ 1, s ≥ 1,
+            // H + 2p ≥ k, and every product below without overflow), so H_o, W_o and the
+            // lengths are the true ones. Writes: `out` is `b·o·plane` long; `dst` points at
+            // row `rows.start` of image `bi`'s first output plane and the gemm writes `o` rows
+            // of `n = rows.len()·W_o` elements at stride `plane`, the last ending at
+            // `(bi·o + o − 1)·plane + rows.end·W_o ≤ b·o·plane`; the bands of different tiles
+            // and images are disjoint, so no two tasks write one element. Reads: `lhs` is `wd`,
+            // `[o, depth]` at row stride `depth`, exactly `o·depth` long (sliced above). `rhs`
+            // is `[depth, n]` at row stride `rhs_rs`: `col`, resized to `depth·n`; or, on the
+            // direct route (k = 1, s = 1, p = 0, so H_o = H, W_o = W and depth = i), `image`
+            // (`i·H·W` long) from offset `rows.start·W`, whose last read
+            // `(i − 1)·H·W + rows.end·W − 1` lies inside it.
             unsafe {
                 gemm::gemm(
                     o,
@@ -238,17 +283,80 @@ pub(super) mod tests {
     use super::*;
     use proptest::prelude::*;
 
-    /// A `[B, C, H, W]` f64 tensor of uniform values in (−1, 1), from `seed`.
+    /// A `[B, C, H, W]` f64 tensor of uniform values in (−1, 1), from `seed`. The values are
+    /// f32 numbers, so that [`to_f32`] is exact and an f32 kernel sees the very inputs of the
+    /// f64 definition: the only difference left is the f32 arithmetic.
     pub(in crate::layers) fn tensor(seed: u64, shape: [usize; 4]) -> FlexTensor {
         use rand::{Rng, SeedableRng};
         let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
         let n = shape.iter().product();
-        let data: Vec<f64> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let data: Vec<f64> = (0..n)
+            .map(|_| f64::from(rng.random_range(-1.0f32..1.0)))
+            .collect();
         FlexTensor::from_data(TensorData::new(data, shape))
     }
 
-    fn values(t: &FlexTensor) -> Vec<f64> {
-        t.to_contiguous().storage::<f64>().to_vec()
+    pub(in crate::layers) fn values(t: &FlexTensor) -> Vec<f64> {
+        match t.dtype() {
+            DType::F32 => t
+                .to_contiguous()
+                .storage::<f32>()
+                .iter()
+                .map(|&v| v.into())
+                .collect(),
+            _ => t.to_contiguous().storage::<f64>().to_vec(),
+        }
+    }
+
+    /// `t` (f64) as an f32 tensor of the same shape.
+    pub(in crate::layers) fn to_f32(t: &FlexTensor) -> FlexTensor {
+        let data: Vec<f32> = values(t).iter().map(|&v| v as f32).collect();
+        FlexTensor::from_data(TensorData::new(data, t.shape()))
+    }
+
+    /// `|t|` elementwise (f64).
+    pub(in crate::layers) fn abs(t: &FlexTensor) -> FlexTensor {
+        let data: Vec<f64> = values(t).iter().map(|v| v.abs()).collect();
+        FlexTensor::from_data(TensorData::new(data, t.shape()))
+    }
+
+    /// `γ_n = n·u / (1 − n·u)` with f32's unit roundoff `u = 2⁻²⁴`: a sum of `n` products
+    /// computed in f32, in any order and blocking (fused multiply-adds only round less), is
+    /// within `γ_n · Σ|terms|` of the exact sum (Higham, *Accuracy and Stability of Numerical
+    /// Algorithms*, §3.1). The f64 definition's own error is ~2²⁹× smaller; `exact_margin`
+    /// covers it.
+    pub(in crate::layers) fn gamma_f32(n: usize) -> f64 {
+        let nu = n as f64 * f64::from(f32::EPSILON) / 2.0;
+        nu / (1.0 - nu)
+    }
+
+    /// Each f32 result within `γ_n` of its f64 definition, relative to the sum of the
+    /// absolute values of its terms (`abs_sums`: the definition on `|inputs|`).
+    pub(in crate::layers) fn assert_within_f32_rounding(
+        got: &FlexTensor,
+        exact: &[f64],
+        abs_sums: &[f64],
+        n: usize,
+    ) -> Result<(), TestCaseError> {
+        prop_assert_eq!(got.dtype(), DType::F32);
+        let got = values(got);
+        prop_assert_eq!(got.len(), exact.len());
+        let exact_margin = 4.0 * n as f64 * f64::EPSILON;
+        for ((g, e), sum) in got.iter().zip(exact).zip(abs_sums) {
+            let bound = (gamma_f32(n) + exact_margin) * sum;
+            prop_assert!(
+                (g - e).abs() <= bound,
+                "{g} vs {e}: beyond γ_{n}·Σ|terms| = {bound}"
+            );
+        }
+        Ok(())
+    }
+
+    /// [`conv2d_with_tiles`] for shapes that are valid and run here.
+    fn conv(x: &FlexTensor, wt: &FlexTensor, s: usize, p: usize, tile: usize) -> FlexTensor {
+        conv2d_with_tiles(x, wt, s, p, tile)
+            .expect("valid shapes")
+            .expect("a square kernel in f32 or f64")
     }
 
     /// The convolution as its definition's nested sums: `[B, O, H_o, W_o]`, flattened.
@@ -333,7 +441,9 @@ pub(super) mod tests {
 
         /// The tiled convolution equals the definition on non-square maps, strides 1…3, every
         /// padding up to `k − 1`, and tiles from one row to the whole map (tile sizes that do
-        /// not divide the rows included); `k = 1, s = 1, p = 0` takes the direct route.
+        /// not divide the rows included); `k = 1, s = 1, p = 0` takes the direct route. In f32
+        /// (the training path) on the same inputs, every output is within `γ_{I·k²}` of the
+        /// definition, relative to the sum of its terms' absolute values.
         #[test]
         fn convolution_equals_the_definition(
             seed in 0u64..1000, b in 1usize..3, i in 1usize..4, o in 1usize..5,
@@ -343,26 +453,115 @@ pub(super) mod tests {
             let p = p % k;
             let x = tensor(seed, [b, i, h, w]);
             let wt = tensor(seed + 1, [o, i, k, k]);
-            let got = conv2d_tiled::<f64>(&x, &wt, s, p, tile_elems);
+            let got = conv(&x, &wt, s, p, tile_elems);
             let (ho, wo) = ((h + 2 * p - k) / s + 1, (w + 2 * p - k) / s + 1);
             prop_assert_eq!(got.shape().dims::<4>(), [b, o, ho, wo]);
-            assert_close(&values(&got), &naive_conv(&x, &wt, s, p))?;
+            let exact = naive_conv(&x, &wt, s, p);
+            assert_close(&values(&got), &exact)?;
+            let got = conv(&to_f32(&x), &to_f32(&wt), s, p, tile_elems);
+            let abs_sums = naive_conv(&abs(&x), &abs(&wt), s, p);
+            assert_within_f32_rounding(&got, &exact, &abs_sums, i * k * k)?;
         }
 
         /// The convolution with the flipped, transposed kernel and padding `k − 1 − p` is the
-        /// stride-1 transposed convolution.
+        /// stride-1 transposed convolution, in single-row and larger tiles; in f32 within
+        /// `γ_{I·k²}` of it (each output sums at most `I·k²` products).
         #[test]
         fn flipped_kernel_gives_the_transposed_convolution(
             seed in 0u64..1000, b in 1usize..3, i in 1usize..4, o in 1usize..5,
             h in 3usize..9, w in 3usize..9, k in 1usize..4, p in 0usize..3,
+            tile_elems in prop_oneof![Just(1usize), 5usize..60, Just(TILE_ELEMS)],
         ) {
             let p = p % k;
             let x = tensor(seed, [b, i, h, w]);
             let wt = tensor(seed + 1, [i, o, k, k]);
             let flipped = flip_transpose(&wt).unwrap();
             prop_assert_eq!(flipped.shape().dims::<4>(), [o, i, k, k]);
-            let got = conv2d_tiled::<f64>(&x, &flipped, 1, k - 1 - p, TILE_ELEMS);
-            assert_close(&values(&got), &naive_conv_transpose(&x, &wt, p))?;
+            let got = conv(&x, &flipped, 1, k - 1 - p, tile_elems);
+            let exact = naive_conv_transpose(&x, &wt, p);
+            assert_close(&values(&got), &exact)?;
+            let flipped = flip_transpose(&to_f32(&wt)).unwrap();
+            let got = conv(&to_f32(&x), &flipped, 1, k - 1 - p, tile_elems);
+            let abs_sums = naive_conv_transpose(&abs(&x), &abs(&wt), p);
+            assert_within_f32_rounding(&got, &exact, &abs_sums, i * k * k)?;
         }
+    }
+
+    /// Every kind of shape that makes no convolution is an error before any data is read, and a
+    /// valid one this kernel does not run (a non-square kernel) is `None`, for the caller to
+    /// take flex's operation.
+    #[test]
+    fn bad_shapes_are_errors_not_reads() {
+        let x = tensor(1, [2, 3, 5, 5]);
+        let err = |x: &FlexTensor, wt: &FlexTensor, s, p| conv2d(x, wt, s, p).unwrap_err();
+        assert_eq!(
+            err(&x, &tensor(2, [4, 2, 3, 3]), 1, 1),
+            KernelShapeError::Channels {
+                op: OP,
+                got: 3,
+                expected: 2
+            }
+        );
+        assert_eq!(
+            err(&x, &tensor(2, [4, 4, 3, 3]), 1, 1),
+            KernelShapeError::Channels {
+                op: OP,
+                got: 3,
+                expected: 4
+            }
+        );
+        assert_eq!(
+            err(&x, &tensor(2, [4, 3, 3, 3]), 0, 1),
+            KernelShapeError::Stride { op: OP }
+        );
+        assert!(matches!(
+            err(&x, &tensor(2, [4, 3, 7, 7]), 1, 0),
+            KernelShapeError::InputSmallerThanKernel {
+                size: 5,
+                kernel: 7,
+                ..
+            }
+        ));
+        assert!(matches!(
+            err(&x, &tensor(2, [4, 3, 0, 0]), 1, 0),
+            KernelShapeError::EmptyKernel { .. }
+        ));
+        let flat = FlexTensor::from_data(TensorData::new(vec![0.0f64; 27], [3, 9]));
+        assert!(matches!(
+            err(&x, &flat, 1, 0),
+            KernelShapeError::Rank {
+                argument: "weight",
+                ..
+            }
+        ));
+        assert!(matches!(
+            err(&flat, &x, 1, 0),
+            KernelShapeError::Rank {
+                argument: "input",
+                ..
+            }
+        ));
+        assert!(matches!(
+            err(&x, &to_f32(&tensor(2, [4, 3, 3, 3])), 1, 1),
+            KernelShapeError::DType {
+                argument: "weight",
+                ..
+            }
+        ));
+        // A 3 × 1 kernel would read `o·I·9` weights from a buffer of `o·I·3`: flex's route.
+        assert!(
+            conv2d(&x, &tensor(2, [4, 3, 3, 1]), 1, 1)
+                .unwrap()
+                .is_none()
+        );
+        // The padded input just fits the kernel: one output row and column.
+        let one = conv(
+            &tensor(3, [1, 1, 1, 1]),
+            &tensor(4, [1, 1, 3, 3]),
+            1,
+            1,
+            TILE_ELEMS,
+        );
+        assert_eq!(one.shape().dims::<4>(), [1, 1, 1, 1]);
     }
 }

@@ -17,8 +17,8 @@
 //! process, alternating, medians of 12: G 878 → 806 ms, D 1286 → 1126 ms, D + R1 1759 →
 //! 1493 ms; a second run 1166 → 1038, 1433 → 1344, 2043 → 2022 ms.)
 //!
-//! Returns `None` for a dtype other than f32 / f64 (the caller falls back to burn's
-//! operation).
+//! Returns an error for shapes that do not make the correlation and `None` for a dtype other
+//! than f32 / f64 (the caller falls back to burn's operation).
 
 use std::ops::Range;
 
@@ -28,6 +28,8 @@ use burn_flex::FlexTensor;
 use rayon::prelude::*;
 
 use super::conv_gemm::{OutPtr, Scalar, TILE_ELEMS, by_dtype, im2col_row};
+use super::shape::{self, ConvGeometry};
+use crate::error::KernelShapeError;
 
 /// The number of column slices of `out` (fewer for short columns): enough tasks to keep the
 /// workers busy, a fixed number so that the sums do not depend on the thread count.
@@ -37,50 +39,100 @@ const DEPTH_SLICES: usize = 8;
 /// dimension of each gemm.
 const MIN_TILE_POSITIONS: usize = 512;
 
+/// The operation name in shape errors.
+const OP: &str = "conv weight gradient";
+
+/// How many positions a tile takes: about `elems` column-buffer elements of a column slice,
+/// and at least `min_positions`. The kernel uses [`TILING`]; the tests force small tiles.
+#[derive(Clone, Copy, Debug)]
+struct Tiling {
+    elems: usize,
+    min_positions: usize,
+}
+
+const TILING: Tiling = Tiling {
+    elems: TILE_ELEMS,
+    min_positions: MIN_TILE_POSITIONS,
+};
+
 /// `out[p, q, u, v] = Σ_{b,h,w} a[b, p, h, w] · src[b, q, s·h + u − p_, s·w + v − p_]` (zero
 /// outside `src`): `a` `[B, P, H, W]`, `src` `[B, Q, H_s, W_s]` → `[P, Q, k, k]`, where
 /// `H = (H_s + 2p_ − k)/s + 1` (likewise `W`). Both convolutions' weight gradients are this
-/// correlation (see [`super::conv`]).
+/// correlation (see [`super::conv`]). An error where `a`'s shape is not the convolution's
+/// output shape of `src` (or `k = 0`, `s = 0`, `src` smaller than the kernel, other dtypes).
 pub(super) fn weight_correlation(
     a: &FlexTensor,
     src: &FlexTensor,
     k: usize,
     stride: usize,
     pad: usize,
-) -> Option<FlexTensor> {
-    by_dtype!(
-        src.dtype(),
-        tiled_correlation(a, src, k, stride, pad, MIN_TILE_POSITIONS)
-    )
+) -> Result<Option<FlexTensor>, KernelShapeError> {
+    correlation_with_tiles(a, src, k, stride, pad, TILING)
 }
 
-/// [`weight_correlation`] with tiles of at least `min_positions` positions.
-fn tiled_correlation<T: Scalar>(
+/// [`weight_correlation`] with the tiles `tiling` gives.
+fn correlation_with_tiles(
     a: &FlexTensor,
     src: &FlexTensor,
     k: usize,
-    s: usize,
+    stride: usize,
     pad: usize,
-    min_positions: usize,
+    tiling: Tiling,
+) -> Result<Option<FlexTensor>, KernelShapeError> {
+    let a_shape = shape::rank4(OP, "output gradient", &a.shape())?;
+    let src_shape = shape::rank4(OP, "input", &src.shape())?;
+    let weight = [a_shape[1], src_shape[1], k, k];
+    let geometry = ConvGeometry::conv2d(OP, &src_shape, &weight, stride, pad)?;
+    shape::same_shape(OP, "output gradient", &a_shape, &geometry.output_shape())?;
+    shape::same_dtype(OP, "output gradient", a.dtype(), src.dtype())?;
+    // Bounds every column buffer (`slice_len · n ≤ Q·k² · B·H·W`).
+    let [b, _, h, w] = a_shape;
+    shape::product(OP, &[src_shape[1], k, k, b, h, w])?;
+    Ok(by_dtype!(
+        src.dtype(),
+        tiled_correlation(a, src, &geometry, tiling)
+    ))
+}
+
+/// The bands of whole rows of the `rows = B·H` stacked rows (`w` positions each) that the
+/// tiles take for column slices `slice_len` long: consecutive, covering every row, crossing
+/// image borders wherever a band does not end on one.
+fn row_bands(rows: usize, w: usize, slice_len: usize, tiling: Tiling) -> Vec<Range<usize>> {
+    let positions = (tiling.elems / slice_len.max(1)).max(tiling.min_positions);
+    let rows_per_tile = (positions / w.max(1)).clamp(1, rows.max(1));
+    (0..rows)
+        .step_by(rows_per_tile)
+        .map(|r| r..(r + rows_per_tile).min(rows))
+        .collect()
+}
+
+/// The length of each column slice for columns `depth` long.
+fn slice_len(depth: usize) -> usize {
+    depth.div_ceil(DEPTH_SLICES).max(depth.min(16))
+}
+
+/// The correlation of `a` and `src` whose validated geometry is `geometry` (`src` the
+/// convolution's input, `a` its output gradient, a square kernel), in the tiles `tiling` gives.
+fn tiled_correlation<T: Scalar>(
+    a: &FlexTensor,
+    src: &FlexTensor,
+    geometry: &ConvGeometry,
+    tiling: Tiling,
 ) -> FlexTensor {
-    let [b, p, h, w] = a.shape().dims();
-    let [_, q, hs, ws] = src.shape().dims();
+    let [b, p, h, w] = geometry.output_shape();
+    let [_, q, hs, ws] = geometry.input_shape();
+    let k = geometry.square_kernel().expect("a square kernel");
+    let (s, pad) = (geometry.stride(), geometry.padding());
     let (a, src) = (a.to_contiguous(), src.to_contiguous());
-    let (ad, sd): (&[T], &[T]) = (a.storage(), src.storage());
+    let ad: &[T] = &a.storage()[..b * p * h * w];
+    let sd: &[T] = &src.storage()[..b * q * hs * ws];
     let depth = q * k * k;
     let mut out = vec![T::default(); p * depth];
     if out.is_empty() || b * h * w == 0 {
         return FlexTensor::from_data(TensorData::new(out, [p, q, k, k]));
     }
-    let slice_len = depth.div_ceil(DEPTH_SLICES).max(depth.min(16));
-    // A tile's slice of columns about fills the column-buffer budget, and holds at least
-    // `min_positions` positions.
-    let positions = (TILE_ELEMS / slice_len).max(min_positions);
-    let rows_per_tile = (positions / w).clamp(1, b * h);
-    let tiles: Vec<Range<usize>> = (0..b * h)
-        .step_by(rows_per_tile)
-        .map(|r| r..(r + rows_per_tile).min(b * h))
-        .collect();
+    let slice_len = slice_len(depth);
+    let tiles = row_bands(b * h, w, slice_len, tiling);
     let dst = OutPtr(out.as_mut_ptr());
     (0..depth.div_ceil(slice_len))
         .into_par_iter()
@@ -110,9 +162,15 @@ fn tiled_correlation<T: Scalar>(
                         }
                         row += local.len();
                     }
-                    // SAFETY: `dst` + `cols.start` is this task's `[p, cols.len()]` block of
-                    // `out` (row stride `depth`), written by no other task; `band` is
-                    // `[p, n]`, `col` `[cols.len(), n]` read transposed as `[n, cols.len()]`.
+                    // SAFETY: the pointers' extents depend only on buffers sized here (the
+                    // validated geometry keeps every length below free of overflow). Writes:
+                    // `out` is `p·depth` long; `dst` + `cols.start` is this task's
+                    // `[p, cols.len()]` block at row stride `depth`, its last element
+                    // `(p − 1)·depth + cols.end − 1 < p·depth`; the slices `cols` of different
+                    // tasks are disjoint, so no two tasks write one element. Reads: `band` was
+                    // resized to `p·n` and is read as `[p, n]` at row stride `n`; `col` was
+                    // resized to `cols.len()·n` and is read transposed, `[n, cols.len()]` with
+                    // column stride `n`, its last element `(cols.len() − 1)·n + n − 1`.
                     unsafe {
                         gemm::gemm(
                             p,
@@ -145,14 +203,16 @@ fn tiled_correlation<T: Scalar>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::layers::conv_gemm::tests::tensor;
+    use crate::layers::conv_gemm::tests::{
+        abs, assert_within_f32_rounding, tensor, to_f32, values,
+    };
     use proptest::prelude::*;
 
     /// The correlation as its definition's four nested sums.
     fn naive(a: &FlexTensor, src: &FlexTensor, k: usize, s: usize, p: usize) -> Vec<f64> {
         let [b, pc, h, w] = a.shape().dims();
         let [_, q, hs, ws] = src.shape().dims();
-        let (ad, sd): (&[f64], &[f64]) = (a.storage(), src.storage());
+        let (ad, sd) = (values(a), values(src));
         let mut out = vec![0.0; pc * q * k * k];
         for (idx, o) in out.iter_mut().enumerate() {
             let (pi, qi, u, v) = (
@@ -189,8 +249,12 @@ mod tests {
         })]
 
         /// The tiled correlation equals the definition on non-square maps, every padding up to
-        /// `k − 1`, strides 1…3, batches of up to 9 images, and tiles from one row to the
-        /// whole batch (bands that cross image borders included).
+        /// `k − 1`, strides 1…3, batches of up to 9 images, and tiles of 1, 2, 3 and `H + 1`
+        /// rows, of whole-batch size and of the kernel's own size: many tiles accumulated into
+        /// one output, and (with two images or more) bands that cross image borders — checked
+        /// on the bands themselves, so the test cannot silently stop tiling. In f32 (the
+        /// training path) every tiling is within `γ_{B·H·W}` of the definition (each output
+        /// sums `B·H·W` products).
         #[test]
         fn correlation_equals_the_definition(
             seed in 0u64..1000, b in prop_oneof![1usize..3, Just(9)], pc in 1usize..4, q in 1usize..4,
@@ -201,15 +265,92 @@ mod tests {
             let src = tensor(seed, [b, q, hs, ws]);
             let a = tensor(seed + 1, [b, pc, h, w]);
             let expected = naive(&a, &src, k, s, p);
-            for min_positions in [1, 7, 40, MIN_TILE_POSITIONS] {
-                let out = tiled_correlation::<f64>(&a, &src, k, s, p, min_positions);
-                prop_assert_eq!(out.shape().dims::<4>(), [pc, q, k, k]);
-                let out = out.to_contiguous();
-                let got: &[f64] = out.storage();
-                for (g, e) in got.iter().zip(&expected) {
-                    prop_assert!((g - e).abs() < 1e-12, "{g} vs {e}");
+            let abs_sums = naive(&abs(&a), &abs(&src), k, s, p);
+            let slice = slice_len(q * k * k);
+            let mut tilings: Vec<(Option<usize>, Tiling)> = [1, 2, 3, h + 1]
+                .into_iter()
+                .map(|rows| (Some(rows), Tiling { elems: rows * w * slice, min_positions: 1 }))
+                .collect();
+            tilings.push((None, Tiling { elems: 1, min_positions: b * h * w }));
+            tilings.push((None, TILING));
+            for (rows, tiling) in tilings {
+                let bands = row_bands(b * h, w, slice, tiling);
+                if let Some(rows) = rows {
+                    // The forced tiling is the one the kernel takes.
+                    prop_assert!(bands.iter().all(|band| band.len() <= rows));
+                    prop_assert_eq!(bands.len(), (b * h).div_ceil(rows));
+                    let crosses = bands.iter().any(|band| band.start / h != (band.end - 1) / h);
+                    if b > 1 && rows == h + 1 {
+                        prop_assert!(crosses, "{bands:?} never crosses an image border");
+                    }
                 }
+                let out = correlation_with_tiles(&a, &src, k, s, p, tiling).unwrap().unwrap();
+                prop_assert_eq!(out.shape().dims::<4>(), [pc, q, k, k]);
+                for (g, e) in values(&out).iter().zip(&expected) {
+                    prop_assert!((g - e).abs() < 1e-12, "{g} vs {e} ({tiling:?})");
+                }
+                let out = correlation_with_tiles(&to_f32(&a), &to_f32(&src), k, s, p, tiling)
+                    .unwrap()
+                    .unwrap();
+                assert_within_f32_rounding(&out, &expected, &abs_sums, b * h * w)?;
             }
         }
+    }
+
+    /// The real tiling at the smallest shapes of the tests above is one tile: the forced
+    /// tilings are what exercises the accumulation.
+    #[test]
+    fn the_default_tiling_is_one_tile_at_test_shapes() {
+        assert_eq!(row_bands(9 * 8, 8, slice_len(3 * 9), TILING), vec![0..72]);
+    }
+
+    /// Every kind of shape that makes no correlation is an error before any data is read.
+    #[test]
+    fn bad_shapes_are_errors_not_reads() {
+        let src = tensor(1, [2, 3, 6, 5]);
+        let a = tensor(2, [2, 4, 4, 3]);
+        let ok = weight_correlation(&a, &src, 3, 1, 0).unwrap().unwrap();
+        assert_eq!(ok.shape().dims::<4>(), [4, 3, 3, 3]);
+        let err = |a: &FlexTensor, src: &FlexTensor, k, s, p| {
+            weight_correlation(a, src, k, s, p).unwrap_err()
+        };
+        // `a` of another batch, height or width than the convolution's output.
+        for bad in [[3, 4, 4, 3], [2, 4, 5, 3], [2, 4, 4, 2]] {
+            assert_eq!(
+                err(&tensor(2, bad), &src, 3, 1, 0),
+                KernelShapeError::Shape {
+                    op: OP,
+                    argument: "output gradient",
+                    got: bad.to_vec(),
+                    expected: vec![2, 4, 4, 3],
+                }
+            );
+        }
+        assert_eq!(err(&a, &src, 3, 0, 0), KernelShapeError::Stride { op: OP });
+        assert!(matches!(
+            err(&a, &src, 0, 1, 0),
+            KernelShapeError::EmptyKernel { .. }
+        ));
+        assert!(matches!(
+            err(&a, &src, 7, 1, 0),
+            KernelShapeError::InputSmallerThanKernel {
+                size: 6,
+                kernel: 7,
+                ..
+            }
+        ));
+        assert!(matches!(
+            err(&to_f32(&a), &src, 3, 1, 0),
+            KernelShapeError::DType { .. }
+        ));
+        let flat = FlexTensor::from_data(TensorData::new(vec![0.0f64; 12], [4, 3]));
+        assert!(matches!(
+            err(&flat, &src, 3, 1, 0),
+            KernelShapeError::Rank { .. }
+        ));
+        assert!(matches!(
+            err(&a, &flat, 3, 1, 0),
+            KernelShapeError::Rank { .. }
+        ));
     }
 }

@@ -14,6 +14,7 @@ pub mod modconv_vjp;
 pub mod noise;
 pub mod scaled_lrelu;
 mod separable_fir;
+mod shape;
 
 pub use equalized::{EqualizedConv2d, EqualizedLinear};
 pub use noise::NoiseMode;

@@ -2,6 +2,9 @@
 //! stylegan2-ada's fused `bias_act`).
 //!
 //! `y = clamp(g · (x < 0 ? 0.2·x : x), −c, c)`, `∂y/∂x = g · (x < 0 ? 0.2 : 1) · [|g · lrelu(x)| < c]`.
+//! At the kink `x = 0` the derivative is that of the identity branch, `g` (burn's `leaky_relu`
+//! convention: its autodiff masks `x < 0`), as in every hand-written leaky-ReLU mask
+//! ([`super::act::lrelu_slope_mask`]).
 //!
 //! Why an operation of our own: burn composes leaky ReLU from `lower_elem`, `mul_scalar` and
 //! `mask_where`, and the gain and clamp are two more operations, each a pass over the tensor
@@ -27,6 +30,12 @@ use rayon::prelude::*;
 
 use super::act::LRELU_SLOPE;
 use super::on_flex;
+use super::shape::{self, or_panic};
+#[cfg(doc)]
+use crate::error::KernelShapeError;
+
+/// The operation name in shape errors.
+const OP: &str = "scaled_leaky_relu";
 
 /// The activation and its input gradient as backend operations. `clamp = ∞` does not clamp.
 #[backend_extension(Flex, Autodiff)]
@@ -198,12 +207,16 @@ impl ScaledLeakyReluOps for Flex {
         }
     }
 
+    /// Panics with the [`KernelShapeError`] message where `grad`'s shape or dtype is not
+    /// `x`'s (the loop pairs their elements).
     fn scaled_leaky_relu_backward(
         x: FlexTensor,
         grad: FlexTensor,
         gain: f64,
         clamp: f64,
     ) -> FlexTensor {
+        or_panic(shape::same_shape(OP, "gradient", &grad.shape(), &x.shape()));
+        or_panic(shape::same_dtype(OP, "gradient", grad.dtype(), x.dtype()));
         match x.dtype() {
             DType::F32 => backward_loop::<f32>(&x, &grad, Constants::new(gain, clamp)),
             DType::F64 => backward_loop::<f64>(&x, &grad, Constants::new(gain, clamp)),
@@ -267,4 +280,120 @@ pub fn scaled_leaky_relu<const D: usize>(x: Tensor<D>, gain: f64, clamp: Option<
         clamp,
     );
     Tensor::from_dispatch(y)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::error::KernelShapeError;
+    use proptest::prelude::*;
+
+    fn flex<T: Scalar>(v: Vec<T>) -> FlexTensor {
+        let n = v.len();
+        FlexTensor::from_data(TensorData::new(v, [n]))
+    }
+
+    fn values(t: &FlexTensor) -> Vec<f64> {
+        let t = t.to_contiguous();
+        match t.dtype() {
+            DType::F32 => t.storage::<f32>().iter().map(|&v| v.into()).collect(),
+            _ => t.storage::<f64>().to_vec(),
+        }
+    }
+
+    /// At exactly `x = ±0` both fused loops and burn's composition take the identity branch:
+    /// `y = g·x`, `∂y/∂x = g` (burn's `leaky_relu` masks `x < 0`); just below 0 the slope is
+    /// 0.2, and with a clamp the gradient is 0 where the output clips.
+    #[test]
+    fn the_subgradient_at_zero_is_the_identity_branch() {
+        let x = vec![-1.0, -1e-300, -0.0, 0.0, 1e-300, 3.0];
+        let gain = 1.5;
+        let expected_grad = [0.2 * gain, 0.2 * gain, gain, gain, gain, 0.0];
+        let clamp = 2.0;
+        let grad = || flex(vec![1.0f64; 6]);
+        let fused = Flex::scaled_leaky_relu_backward(flex(x.clone()), grad(), gain, clamp);
+        let composed = composed_backward::<Flex>(flex(x.clone()), grad(), gain, clamp);
+        for (g, e) in values(&fused).iter().zip(&expected_grad) {
+            assert_eq!(g, e, "fused");
+        }
+        for (g, e) in values(&composed).iter().zip(&expected_grad) {
+            assert_eq!(g, e, "burn's composition");
+        }
+        let x32: Vec<f32> = vec![-0.0, 0.0];
+        let fused32 =
+            Flex::scaled_leaky_relu_backward(flex(x32), flex(vec![1.0f32; 2]), 1.0, clamp);
+        assert_eq!(values(&fused32), [1.0, 1.0]);
+        let y = Flex::scaled_leaky_relu(flex(x.clone()), gain, f64::INFINITY);
+        let y_burn = composed_forward::<Flex>(flex(x), gain, f64::INFINITY);
+        assert_eq!(values(&y), values(&y_burn));
+    }
+
+    /// A gradient of another shape or dtype than the input is refused before the loop pairs
+    /// their elements.
+    #[test]
+    fn mismatched_gradients_panic() {
+        let message = |f: fn() -> FlexTensor| {
+            let panic = std::panic::catch_unwind(f).expect_err("a panic");
+            panic.downcast_ref::<String>().cloned().unwrap_or_default()
+        };
+        let shorter = message(|| {
+            Flex::scaled_leaky_relu_backward(flex(vec![1.0f64; 6]), flex(vec![1.0; 5]), 1.0, 2.0)
+        });
+        let expected = KernelShapeError::Shape {
+            op: OP,
+            argument: "gradient",
+            got: vec![5],
+            expected: vec![6],
+        };
+        assert_eq!(shorter, expected.to_string());
+        let other_dtype = message(|| {
+            Flex::scaled_leaky_relu_backward(flex(vec![1.0f64; 2]), flex(vec![1.0f32; 2]), 1.0, 2.0)
+        });
+        assert!(other_dtype.contains("dtype"), "{other_dtype}");
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig {
+            cases: 32,
+            rng_seed: proptest::test_runner::RngSeed::Fixed(0x4c52_4c55),
+            failure_persistence: None,
+            ..ProptestConfig::default()
+        })]
+
+        /// In f32 (the training path) both passes are within 4 roundings of the f64 definition
+        /// `clamp(g·lrelu(x), ±c)` on the same (f32) inputs: the slope, the gain and the clamp
+        /// are rounded to f32 and each output takes at most two products (`γ₄` relative).
+        /// Inputs whose scaled value lies within that bound of the clamp are skipped: the two
+        /// precisions may disagree on which side of it they lie.
+        #[test]
+        fn f32_passes_are_within_their_rounding_bound(
+            seed in 0u64..1000, n in 1usize..2000, gain in 0.5f64..2.0,
+            clamp in proptest::option::of(0.5f64..2.0),
+        ) {
+            use rand::{Rng, SeedableRng};
+            let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+            let x: Vec<f32> = (0..n).map(|_| rng.random_range(-3.0f32..3.0)).collect();
+            let g: Vec<f32> = (0..n).map(|_| rng.random_range(-1.0f32..1.0)).collect();
+            let c = clamp.unwrap_or(f64::INFINITY);
+            let y = values(&Flex::scaled_leaky_relu(flex(x.clone()), gain, c));
+            let dx = values(&Flex::scaled_leaky_relu_backward(flex(x.clone()), flex(g.clone()), gain, c));
+            let u = f64::from(f32::EPSILON) / 2.0;
+            let gamma4 = 4.0 * u / (1.0 - 4.0 * u);
+            for (idx, (&xi, &gi)) in x.iter().zip(&g).enumerate() {
+                let (xi, gi) = (f64::from(xi), f64::from(gi));
+                let slope = if xi < 0.0 { LRELU_SLOPE } else { 1.0 };
+                let scaled = gain * slope * xi;
+                if c.is_finite() && (scaled.abs() - c).abs() <= 2.0 * gamma4 * c {
+                    continue;
+                }
+                let (y_exact, d_exact) = if scaled.abs() >= c {
+                    (c.copysign(scaled), 0.0)
+                } else {
+                    (scaled, gi * gain * slope)
+                };
+                prop_assert!((y[idx] - y_exact).abs() <= gamma4 * y_exact.abs(), "{} vs {y_exact}", y[idx]);
+                prop_assert!((dx[idx] - d_exact).abs() <= gamma4 * d_exact.abs(), "{} vs {d_exact}", dx[idx]);
+            }
+        }
+    }
 }

@@ -17,6 +17,8 @@ use burn_flex::FlexTensor;
 use rayon::prelude::*;
 
 use super::conv_gemm::{Scalar, by_dtype};
+use super::shape;
+use crate::error::KernelShapeError;
 
 /// `kernel` `[C, 1, K, K]` → its factors `(a, b)` when every channel holds the same `a bᵀ` (to
 /// 64 ulps of its largest entry), else `None` (or for a dtype other than f32 / f64).
@@ -57,17 +59,60 @@ fn factors_typed<T: Scalar>(kernel: &FlexTensor) -> Option<(FlexTensor, FlexTens
 }
 
 /// The depthwise correlation of `x` `[N, C, H, W]` with `a bᵀ` (`a`, `b` `[K]`) after zero
-/// padding `(p₀, p₁)` on both axes: `[N, C, H + p₀ + p₁ − K + 1, …]`. `None` for a dtype other
-/// than f32 / f64.
+/// padding `(p₀, p₁)` on both axes: `[N, C, H + p₀ + p₁ − K + 1, …]`. An error where `a` and
+/// `b` are not two `[K]` factors (`K ≥ 1`) of `x`'s dtype or the padded input is smaller than
+/// `K`; `None` for a dtype other than f32 / f64. The filter is the same in every channel: the
+/// caller matches the channels to its kernel's.
 pub(super) fn separable_fir2d(
     x: &FlexTensor,
     a: &FlexTensor,
     b: &FlexTensor,
     pad_begin: usize,
     pad_end: usize,
-) -> Option<FlexTensor> {
-    by_dtype!(x.dtype(), fir_typed(x, a, b, pad_begin, pad_end))
+) -> Result<Option<FlexTensor>, KernelShapeError> {
+    let [n, c, h, w] = shape::rank4(OP, "input", &x.shape())?;
+    let &[k] = &a.shape()[..] else {
+        return Err(KernelShapeError::Rank {
+            op: OP,
+            argument: "vertical factor",
+            expected: 1,
+            got: a.shape().to_vec(),
+        });
+    };
+    shape::same_shape(OP, "horizontal factor", &b.shape(), &[k])?;
+    if k == 0 {
+        return Err(KernelShapeError::EmptyKernel {
+            op: OP,
+            height: 0,
+            width: 0,
+        });
+    }
+    let padding = pad_begin
+        .checked_add(pad_end)
+        .ok_or(KernelShapeError::TooLarge { op: OP })?;
+    let mut out = [0; 2];
+    for (o, size) in out.iter_mut().zip([h, w]) {
+        let padded = size
+            .checked_add(padding)
+            .ok_or(KernelShapeError::TooLarge { op: OP })?;
+        if padded < k {
+            return Err(KernelShapeError::InputSmallerThanKernel {
+                op: OP,
+                size,
+                padding,
+                kernel: k,
+            });
+        }
+        *o = padded - k + 1;
+    }
+    shape::product(OP, &[n, c, out[0], out[1]])?;
+    shape::same_dtype(OP, "vertical factor", a.dtype(), x.dtype())?;
+    shape::same_dtype(OP, "horizontal factor", b.dtype(), x.dtype())?;
+    Ok(by_dtype!(x.dtype(), fir_typed(x, a, b, pad_begin, pad_end)))
 }
+
+/// The operation name in shape errors.
+const OP: &str = "separable_fir2d";
 
 fn fir_typed<T: Scalar>(
     x: &FlexTensor,
@@ -129,12 +174,16 @@ fn fir_typed<T: Scalar>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::layers::conv_gemm::tests::{abs, assert_within_f32_rounding, to_f32, values};
     use proptest::prelude::*;
 
+    /// Uniform values in (−1, 1) that are f32 numbers (so that [`to_f32`] is exact).
     fn random(seed: u64, n: usize) -> Vec<f64> {
         use rand::{Rng, SeedableRng};
         let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
-        (0..n).map(|_| rng.random_range(-1.0..1.0)).collect()
+        (0..n)
+            .map(|_| f64::from(rng.random_range(-1.0f32..1.0)))
+            .collect()
     }
 
     fn tensor<const D: usize>(data: Vec<f64>, shape: [usize; D]) -> FlexTensor {
@@ -153,7 +202,7 @@ mod tests {
         let [n, c, h, w] = x.shape().dims();
         let k = kernel.shape()[2];
         let (ho, wo) = (h + p0 + p1 + 1 - k, w + p0 + p1 + 1 - k);
-        let (xd, kd): (&[f64], &[f64]) = (x.storage(), kernel.storage());
+        let (xd, kd) = (values(x), values(kernel));
         let mut out = vec![0.0; n * c * ho * wo];
         for (idx, y) in out.iter_mut().enumerate() {
             let (plane, i, j) = (idx / (ho * wo), (idx / wo) % ho, idx % wo);
@@ -193,14 +242,86 @@ mod tests {
             let kernel = outer(&a, &b, c);
             let x = tensor(random(seed + 2, n * c * h * w), [n, c, h, w]);
             let (fa, fb) = separable_factors(&kernel).expect("a bᵀ is separable");
-            let got = separable_fir2d(&x, &fa, &fb, p0, p1).unwrap();
+            let got = separable_fir2d(&x, &fa, &fb, p0, p1).unwrap().unwrap();
             let expected = naive(&x, &kernel, p0, p1);
-            let got: &[f64] = got.storage();
+            let got = values(&got);
             prop_assert_eq!(got.len(), expected.len());
             for (g, e) in got.iter().zip(&expected) {
                 prop_assert!((g - e).abs() < 1e-12, "{g} vs {e}");
             }
         }
+
+        /// In f32 (the training path), the two passes with factors `a`, `b` are within `γ_{2K}`
+        /// of the f64 correlation with `a bᵀ`, relative to `Σ |a_s|·|b_t|·|x|` (each term takes
+        /// two products and at most `2(K − 1)` additions, one pass each).
+        #[test]
+        fn two_passes_in_f32_are_within_their_rounding_bound(
+            seed in 0u64..1000, n in 1usize..3, c in 1usize..4, h in 1usize..9, w in 1usize..9,
+            k in 1usize..6, p0 in 0usize..6, p1 in 0usize..6,
+        ) {
+            let (p0, p1) = (p0 % (k + 1), p1 % (k + 1));
+            prop_assume!(h + p0 + p1 >= k && w + p0 + p1 >= k);
+            let (a, b) = (random(seed, k), random(seed + 1, k));
+            let x = tensor(random(seed + 2, n * c * h * w), [n, c, h, w]);
+            let (fa, fb) = (tensor(a.clone(), [k]), tensor(b.clone(), [k]));
+            let got = separable_fir2d(&to_f32(&x), &to_f32(&fa), &to_f32(&fb), p0, p1)
+                .unwrap()
+                .unwrap();
+            let expected = naive(&x, &outer(&a, &b, c), p0, p1);
+            let abs_of = |v: &[f64]| v.iter().map(|v| v.abs()).collect::<Vec<_>>();
+            let abs_sums = naive(&abs(&x), &outer(&abs_of(&a), &abs_of(&b), c), p0, p1);
+            assert_within_f32_rounding(&got, &expected, &abs_sums, 2 * k)?;
+        }
+    }
+
+    /// Every kind of argument that makes no separable filter is an error before any data is
+    /// read.
+    #[test]
+    fn bad_shapes_are_errors_not_reads() {
+        let x = tensor(random(1, 2 * 3 * 5 * 5), [2, 3, 5, 5]);
+        let f = |k: usize| tensor(random(2, k), [k]);
+        assert!(separable_fir2d(&x, &f(4), &f(4), 1, 2).unwrap().is_some());
+        let err = |x: &FlexTensor, a: &FlexTensor, b: &FlexTensor, p0, p1| {
+            separable_fir2d(x, a, b, p0, p1).unwrap_err()
+        };
+        assert!(matches!(
+            err(&x, &f(4), &f(3), 1, 1),
+            KernelShapeError::Shape {
+                argument: "horizontal factor",
+                ..
+            }
+        ));
+        assert!(matches!(
+            err(&x, &f(0), &f(0), 1, 1),
+            KernelShapeError::EmptyKernel { .. }
+        ));
+        assert!(matches!(
+            err(&x, &f(7), &f(7), 0, 1),
+            KernelShapeError::InputSmallerThanKernel {
+                size: 5,
+                padding: 1,
+                kernel: 7,
+                ..
+            }
+        ));
+        let square = tensor(random(3, 16), [4, 4]);
+        assert!(matches!(
+            err(&x, &square, &f(4), 0, 0),
+            KernelShapeError::Rank { .. }
+        ));
+        let flat = tensor(random(3, 75), [3, 25]);
+        assert!(matches!(
+            err(&flat, &f(4), &f(4), 0, 0),
+            KernelShapeError::Rank { .. }
+        ));
+        assert!(matches!(
+            err(&x, &to_f32(&f(4)), &f(4), 0, 0),
+            KernelShapeError::DType { .. }
+        ));
+        assert_eq!(
+            err(&x, &f(4), &f(4), usize::MAX, 1),
+            KernelShapeError::TooLarge { op: OP }
+        );
     }
 
     /// A kernel of rank 2, or a different kernel in one channel, is not taken for separable.
