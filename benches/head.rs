@@ -18,10 +18,10 @@ use hc_optim::synth::{
 
 fn spec(model: &ProceduralModel) -> SubjectSpec {
     let dims = model.dims();
-    let (expression, pose, translation) = random_expression(dims, 2, false);
+    let (expression, pose, translation) = random_expression(dims, &model.prior(), 2, false);
     SubjectSpec {
         params: ParamValues {
-            shape: random_identity(dims, 1),
+            shape: random_identity(dims, &model.prior(), 1),
             expression,
             pose,
             translation,

@@ -3,11 +3,11 @@
 
 use std::path::{Path, PathBuf};
 
+use super::model_arg::ModelArg;
 use anyhow::{Context, bail};
 use clap::{Args, Subcommand, ValueEnum};
 use hc_geom::io::write_atomic;
 use hc_geom::metrics::{MetricOptions, Normalization};
-use hc_optim::head::{ProceduralConfig, ProceduralModel};
 use ndarray::{ArrayD, IxDyn};
 use serde::Serialize;
 
@@ -54,7 +54,7 @@ pub struct EvalArgs {
     )]
     pub methods: Vec<String>,
     /// A `headcraft train` run: `--count` maps (16 by default) are sampled from it and put
-    /// on random identities of the procedural head (`ours`); the bare pre-smoothed heads of
+    /// on random identities of the head model (`ours`); the bare pre-smoothed heads of
     /// the same identities are `template`, and with `--pca-maps` the PCA baseline's maps on
     /// them are `pca`. The heads are kept in `OUT/heads/`.
     #[arg(long)]
@@ -65,9 +65,9 @@ pub struct EvalArgs {
     /// With `--run`: truncation ψ of the sampled latents.
     #[arg(long, default_value_t = 1.0)]
     pub truncation: f64,
-    /// With `--run`: the coarse procedural head (the one `synth --coarse` scans).
-    #[arg(long)]
-    pub coarse: bool,
+    /// With `--run`: the head model the samples are put on (the one `synth` scanned).
+    #[command(flatten)]
+    pub model: ModelArg,
     /// With `--run`: uniform Butterfly levels instead of HeadCraft's adaptive subdivision.
     #[arg(long)]
     pub dense_levels: Option<u32>,
@@ -212,7 +212,7 @@ fn run_methods(
         Some(levels) => SubdivisionParams::Uniform { levels },
         None => SubdivisionParams::HEADCRAFT,
     };
-    let template = HeadTemplate::procedural(args.coarse, subdivision, &device)?;
+    let template = HeadTemplate::built_in(&args.model.spec(), subdivision, &device)?;
     let count = args.count.unwrap_or(16);
     let (maps, c, r) = hc_gan::train::generate(run, count, args.truncation, args.seed, &device)
         .with_context(|| format!("generating from the run {}", run.display()))?;
@@ -358,9 +358,8 @@ pub struct PcaHeadsArgs {
     /// Butterfly levels of the dense template the offsets live on.
     #[arg(long, default_value_t = 2)]
     pub dense_levels: u32,
-    /// Use the coarse procedural head.
-    #[arg(long)]
-    pub coarse: bool,
+    #[command(flatten)]
+    pub model: ModelArg,
     #[arg(long)]
     pub json: bool,
 }
@@ -379,9 +378,8 @@ pub struct TemplateArgs {
     /// Butterfly levels (the detailed heads' density; `synth` defaults to 2).
     #[arg(long, default_value_t = 2)]
     pub dense_levels: u32,
-    /// Use the coarse procedural head.
-    #[arg(long)]
-    pub coarse: bool,
+    #[command(flatten)]
+    pub model: ModelArg,
     #[arg(long)]
     pub json: bool,
 }
@@ -433,12 +431,7 @@ pub fn baseline(cmd: BaselineCommand) -> anyhow::Result<()> {
             }
             staging_for(&args.out)?;
             let device = hc_geom::backend::device(hc_geom::backend::BackendKind::Cpu)?;
-            let config = if args.coarse {
-                ProceduralConfig::coarse()
-            } else {
-                ProceduralConfig::default()
-            };
-            let model = ProceduralModel::new(config, &device)?;
+            let model = args.model.load(&device)?;
             let heads = template_heads(&model, args.count, args.seed, args.dense_levels, &device)?;
             let summary = write_heads(&args.out, "template", "template", &heads)?;
             summary.print(args.json)
@@ -528,12 +521,7 @@ fn pca_heads(args: &PcaHeadsArgs) -> anyhow::Result<()> {
         );
     }
     let device = hc_geom::backend::device(hc_geom::backend::BackendKind::Cpu)?;
-    let config = if args.coarse {
-        ProceduralConfig::coarse()
-    } else {
-        ProceduralConfig::default()
-    };
-    let model = ProceduralModel::new(config, &device)?;
+    let model = args.model.load(&device)?;
     let heads = template_heads(&model, args.count, args.seed, args.dense_levels, &device)?;
     let offsets = pca_vertex_offsets(&training, args.components, args.count, args.seed)?;
     let heads = displace_heads(&heads, &offsets).with_context(|| {

@@ -1,4 +1,4 @@
-//! `headcraft fit`: fit the procedural head model to a scan (the FLAME fit of the pipeline).
+//! `headcraft fit`: fit a head model to a scan (the FLAME fit of the pipeline).
 
 use std::path::{Path, PathBuf};
 
@@ -10,12 +10,12 @@ use hc_geom::io::{PlyEncoding, read_mesh, read_npy_f32, write_atomic, write_ply,
 use hc_geom::render::{OrthoView, render_shaded_views};
 use hc_geom::spatial::MeshIndex;
 use hc_optim::fit::{FitConfig, fit_head};
-use hc_optim::head::{ProceduralConfig, ProceduralModel};
 use hc_optim::synth::{GroundTruthRecord, ParamValues};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
 use super::Report;
+use super::model_arg::ModelArg;
 
 #[derive(Debug, Args)]
 pub struct FitArgs {
@@ -45,9 +45,8 @@ pub struct FitArgs {
     /// default ignores scalp, ears and neck, which hair may cover.
     #[arg(long, default_value = "face")]
     pub regions: String,
-    /// Fit the coarse procedural head (1,094 vertices) instead of the default (5,126).
-    #[arg(long)]
-    pub coarse: bool,
+    #[command(flatten)]
+    pub model: ModelArg,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
@@ -155,12 +154,7 @@ pub fn run(args: &FitArgs) -> anyhow::Result<()> {
     };
 
     let dev = device(BackendKind::Cpu)?;
-    let model_config = if args.coarse {
-        ProceduralConfig::coarse()
-    } else {
-        ProceduralConfig::default()
-    };
-    let model = ProceduralModel::new(model_config, &dev)?;
+    let model = args.model.load(&dev)?;
     let config = FitConfig {
         landmark_iterations: if landmarks.is_some() {
             args.landmark_iterations

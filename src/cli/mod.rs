@@ -6,6 +6,7 @@ mod fit;
 mod gan;
 pub(crate) mod invert;
 mod mesh;
+pub mod model_arg;
 mod output;
 mod register;
 mod sample;

@@ -3,6 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
+use super::model_arg::ModelArg;
 use anyhow::{Context, bail};
 use clap::{Args, ValueEnum};
 use hc_gan::checkpoint::load_generator;
@@ -13,7 +14,7 @@ use hc_geom::io::write_atomic;
 use hc_geom::subdiv::SubdivisionParams;
 use hc_geom::uv::{UvMap, read_map as read_uv_map};
 use hc_optim::detail::animate::read_expression_sequence;
-use hc_optim::detail::{DenseTemplate, Derivation, DetailConfig, expression_sequence};
+use hc_optim::detail::{DenseTemplate, Derivation, DetailConfig};
 use serde::Serialize;
 
 use super::Report;
@@ -27,7 +28,7 @@ use crate::pipeline::staging_dir;
 #[derive(Debug, Args)]
 pub struct DetailArgs {
     /// Coarse template the maps belong to (`.obj` with `vt`); default: the run's
-    /// `template.json`, else the built-in procedural head.
+    /// `template.json`, else the head model (`--model`).
     #[arg(long)]
     pub template: Option<PathBuf>,
     /// The template's UV layout (`.obj` with `vt` on its faces or `.npy` corner UVs).
@@ -36,11 +37,11 @@ pub struct DetailArgs {
     /// The template's regions (`regions.json`; default: the one beside the template).
     #[arg(long)]
     pub regions: Option<PathBuf>,
-    /// The coarse procedural head (1,094 vertices) instead of the default (5,126).
-    #[arg(long)]
-    pub coarse: bool,
+    /// The head model used without a template file.
+    #[command(flatten)]
+    pub model: ModelArg,
     /// Statistics random heads are drawn from (JSON: shape_std, expression_std,
-    /// expression_factor, jaw_mean, jaw_std); default: the procedural head's.
+    /// expression_factor, jaw_mean, jaw_std, blendshapes); default: the model's.
     #[arg(long)]
     pub statistics: Option<PathBuf>,
     /// Uniform Butterfly levels instead of HeadCraft's adaptive subdivision.
@@ -111,7 +112,8 @@ impl DetailArgs {
             template: self.template.clone(),
             layout: self.layout.clone(),
             regions: self.regions.clone(),
-            coarse: self.coarse,
+            model: self.model.spec(),
+            coarse: false,
             statistics: self.statistics.clone(),
         }
     }
@@ -484,7 +486,7 @@ pub fn animate(args: &AnimateArgs) -> anyhow::Result<()> {
     let head = load_head(&spec, &device)?;
     let Some(model) = &head.model else {
         bail!(
-            "{}: animation needs the procedural head's parametric model",
+            "{}: animation needs a head model's parameters (--model)",
             head.description
         );
     };
@@ -501,7 +503,7 @@ pub fn animate(args: &AnimateArgs) -> anyhow::Result<()> {
     };
     let sequence = match &args.expressions {
         Some(p) => read_expression_sequence(p, dims.expression)?,
-        None => expression_sequence(dims.expression, args.frames, args.amplitude, args.seed),
+        None => crate::pipeline::heads::performance(model, args.frames, args.amplitude, args.seed),
     };
     let base = sample_params(
         &head,

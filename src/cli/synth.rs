@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use clap::Args;
-use hc_optim::head::{HeadModel, ProceduralConfig, ProceduralModel};
+use hc_optim::head::{HeadModel, HeadModelSpec};
 use hc_optim::synth::{
     DetailSpec, HairStyle, ParamValues, ScannerConfig, SubjectSpec, SynthConfig, Synthesizer,
     random_expression, random_identity,
@@ -13,6 +13,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
 use super::Report;
+use super::model_arg::ModelArg;
 
 #[derive(Debug, Args)]
 pub struct SynthArgs {
@@ -38,9 +39,8 @@ pub struct SynthArgs {
     /// Butterfly levels from the coarse head to the dense ground truth (0–3).
     #[arg(long, default_value_t = 2)]
     pub dense_levels: u32,
-    /// Use the coarse procedural head (1,094 vertices) instead of the default (5,126).
-    #[arg(long)]
-    pub coarse: bool,
+    #[command(flatten)]
+    pub model: ModelArg,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
@@ -52,7 +52,7 @@ pub struct SynthSummary {
     pub out: PathBuf,
     pub subjects: usize,
     pub scans: usize,
-    pub model: ProceduralConfig,
+    pub model: HeadModelSpec,
     pub config: SynthConfig,
     pub seed: u64,
     /// `<subject>/<expression>` of every scan.
@@ -137,12 +137,8 @@ pub fn write_dataset(args: &SynthArgs) -> anyhow::Result<SynthSummary> {
 
 fn generate(args: &SynthArgs, root: &Path) -> anyhow::Result<SynthSummary> {
     let device = hc_geom::backend::device(hc_geom::backend::BackendKind::Cpu)?;
-    let model_config = if args.coarse {
-        ProceduralConfig::coarse()
-    } else {
-        ProceduralConfig::default()
-    };
-    let model = ProceduralModel::new(model_config, &device)?;
+    let spec = args.model.spec();
+    let model = args.model.load(&device)?;
     let config = SynthConfig {
         dense_levels: args.dense_levels,
         scanner: ScannerConfig {
@@ -161,6 +157,7 @@ fn generate(args: &SynthArgs, root: &Path) -> anyhow::Result<SynthSummary> {
         .regions
         .save_json(root.join("regions.json"))?;
     let dims = model.dims();
+    let prior = model.prior();
     let total = args.count * args.expressions;
     let bar = ProgressBar::new(total as u64).with_style(
         ProgressStyle::with_template("synth {bar:40} {pos}/{len} {msg} [{elapsed}]")
@@ -171,7 +168,7 @@ fn generate(args: &SynthArgs, root: &Path) -> anyhow::Result<SynthSummary> {
     for s in 0..args.count {
         let subject = format!("subject_{s:03}");
         let subject_seed = args.seed.wrapping_mul(1_000_003).wrapping_add(s as u64);
-        let shape = random_identity(dims, subject_seed);
+        let shape = random_identity(dims, &prior, subject_seed);
         let detail = DetailSpec {
             hair: HairStyle::ALL[s % HairStyle::ALL.len()],
             beard: if s % 3 == 1 { 1.0 } else { 0.0 },
@@ -186,7 +183,7 @@ fn generate(args: &SynthArgs, root: &Path) -> anyhow::Result<SynthSummary> {
             };
             bar.set_message(format!("{subject}/{expression}"));
             let scan_seed = subject_seed.wrapping_mul(31).wrapping_add(e as u64);
-            let (psi, pose, translation) = random_expression(dims, scan_seed, e == 0);
+            let (psi, pose, translation) = random_expression(dims, &prior, scan_seed, e == 0);
             let spec = SubjectSpec {
                 params: ParamValues {
                     shape: shape.clone(),
@@ -213,7 +210,7 @@ fn generate(args: &SynthArgs, root: &Path) -> anyhow::Result<SynthSummary> {
         out: args.out.clone(),
         subjects: args.count,
         scans: total,
-        model: model_config,
+        model: spec,
         config,
         seed: args.seed,
         samples,

@@ -1,6 +1,7 @@
 //! `headcraft demo`: the main job on built-in data, no download.
 //!
-//! synthesise a dataset of procedural heads with known hair / beard / detail
+//! synthesise a dataset of realistic heads (the built-in ICT Face Model: random
+//! identities) with known hair / beard / detail
 //! displacements and scanner artefacts (`synth`) → two-stage registration of every scan
 //! with the paper's losses (`register`) → UV offset maps in the head's face/scalp layout
 //! and their 6-channel training samples → a short StyleGAN2 run on them (`train`) → new
@@ -28,12 +29,14 @@ use hc_optim::register::{RegistrationConfig, StageConfig};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
+use crate::cli::model_arg::ModelArg;
 use crate::cli::synth::{SynthArgs, write_dataset};
 use crate::pipeline::baseline::pca_maps;
 use crate::pipeline::dataset::Shard;
 use crate::pipeline::eval::metrics_json;
 use crate::pipeline::heads::HeadTemplate;
 use crate::pipeline::register::{DatasetSummary, RegisterOptions, StageMasks, register_dataset};
+use hc_optim::head::HeadModelSpec;
 
 /// Settings presets: `fast` runs in minutes on 2 CPU cores; `paper` uses the paper's
 /// iteration counts, the full head, 1024² maps and 256² training samples (for a GPU).
@@ -88,6 +91,8 @@ pub struct DemoArgs {
     /// Seed of every random choice.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    #[command(flatten)]
+    pub model: ModelArg,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
@@ -98,7 +103,7 @@ pub struct DemoArgs {
 pub struct DemoSettings {
     pub profile: Profile,
     pub subjects: usize,
-    pub coarse_head: bool,
+    pub model: HeadModelSpec,
     pub stage1_iterations: usize,
     pub stage2_iterations: usize,
     pub subdivision: SubdivisionParams,
@@ -119,7 +124,7 @@ impl DemoArgs {
         let s = DemoSettings {
             profile: self.profile,
             subjects: self.subjects.unwrap_or(if paper { 32 } else { 4 }),
-            coarse_head: !paper,
+            model: self.model.spec(),
             stage1_iterations: self
                 .stage1_iterations
                 .unwrap_or(if paper { 1000 } else { 300 }),
@@ -129,7 +134,18 @@ impl DemoArgs {
             subdivision: match (self.dense_levels, paper) {
                 (Some(levels), _) => SubdivisionParams::Uniform { levels },
                 (None, true) => SubdivisionParams::HEADCRAFT,
-                (None, false) => SubdivisionParams::Uniform { levels: 2 },
+                // The ICT skin is already 2.8× FLAME's density; the procedural head's
+                // coarse variant needs two levels to reach a comparable one.
+                (None, false) => SubdivisionParams::Uniform {
+                    levels: if matches!(
+                        self.model.spec(),
+                        HeadModelSpec::Procedural { coarse: true }
+                    ) {
+                        2
+                    } else {
+                        1
+                    },
+                },
             },
             map_resolution: if paper { 1024 } else { 256 },
             gan_resolution: self.gan_resolution.unwrap_or(if paper { 256 } else { 32 }),
@@ -285,7 +301,10 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         pixel_mm: 1.5,
         noise_mm: 0.2,
         dense_levels: 2,
-        coarse: settings.coarse_head,
+        model: ModelArg {
+            model: settings.model.clone(),
+            coarse: false,
+        },
         json: false,
     })
     .context("synthesising the dataset")?;
@@ -354,7 +373,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     // Detailed heads on random identities: the GAN's maps, the PCA baseline's maps, and
     // the bare (pre-smoothed) templates of the same identities; then Table 1 against a
     // held-out synthetic set that nothing above has seen.
-    let template = HeadTemplate::procedural(settings.coarse_head, settings.subdivision, &cpu)?;
+    let template = HeadTemplate::built_in(&settings.model, settings.subdivision, &cpu)?;
     let ours = template.apply(
         &maps,
         c,
@@ -385,7 +404,10 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         pixel_mm: 1.5,
         noise_mm: 0.2,
         dense_levels: 2,
-        coarse: settings.coarse_head,
+        model: ModelArg {
+            model: settings.model.clone(),
+            coarse: false,
+        },
         json: false,
     })
     .context("synthesising the held-out set")?;

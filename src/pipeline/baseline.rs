@@ -49,7 +49,7 @@ pub fn template_heads<M: HeadModel>(
     (0..count)
         .map(|i| {
             let mut values = ParamValues::zeros(dims);
-            values.shape = random_identity(dims, identity_seed(seed, i));
+            values.shape = random_identity(dims, &model.prior(), identity_seed(seed, i));
             let v = tensor_to_f64(model.vertices(&values.to_params(device))?)?;
             let coarse: Vec<Vec3> = v
                 .chunks_exact(3)

@@ -8,13 +8,29 @@ use burn::tensor::Device;
 use hc_geom::TriMesh;
 use hc_geom::subdiv::SubdivisionParams;
 use hc_geom::uv::UvMap;
-use hc_optim::detail::{DenseTemplate, DetailConfig, DetailedHead, expression_sequence};
+use hc_optim::detail::{
+    DenseTemplate, DetailConfig, DetailedHead, blendshape_sequence, expression_sequence,
+};
+use hc_optim::head::{HeadModel, HeadModelSpec};
 
 use super::baseline::identity_seed;
 use super::sample::{
     LoadedHead, PreviewOptions, TemplateSpec, coarse_vertices, load_head, map_scale, sample_params,
     write_animation_frames, write_animation_previews, write_sample,
 };
+
+/// An animation's expressions: the smile / jaw / blink performance on a model with
+/// named blendshapes (`amplitude` capped at a weight of 1), else the paper's generated
+/// sequence through `±amplitude`.
+pub fn performance(
+    model: &dyn HeadModel,
+    frames: usize,
+    amplitude: f64,
+    seed: u64,
+) -> Vec<Vec<f64>> {
+    blendshape_sequence(&model.expression_names(), frames, amplitude)
+        .unwrap_or_else(|| expression_sequence(model.dims().expression, frames, amplitude, seed))
+}
 
 /// Detailed heads (`[count]`) and their pre-smoothed templates (the template-only
 /// baseline on the same identities).
@@ -32,15 +48,15 @@ pub struct HeadTemplate {
 }
 
 impl HeadTemplate {
-    /// The procedural head (`coarse`: its 1,094-vertex version) subdivided by
-    /// `subdivision`, with the official post-processing otherwise.
-    pub fn procedural(
-        coarse: bool,
+    /// A built-in head model subdivided by `subdivision`, with the official
+    /// post-processing otherwise.
+    pub fn built_in(
+        model: &HeadModelSpec,
         subdivision: SubdivisionParams,
         device: &Device,
     ) -> anyhow::Result<Self> {
         let spec = TemplateSpec {
-            coarse,
+            model: model.clone(),
             ..TemplateSpec::default()
         };
         let head = load_head(&spec, device)?;
@@ -133,11 +149,10 @@ impl HeadTemplate {
     ) -> anyhow::Result<Vec<TriMesh>> {
         let Some(model) = &self.head.model else {
             anyhow::bail!(
-                "{}: animation needs the procedural head's parametric model",
+                "{}: animation needs a head model's parameters (--model)",
                 self.head.description
             );
         };
-        let dims = hc_optim::head::HeadModel::dims(model);
         let map = UvMap::new(
             channels,
             resolution,
@@ -151,7 +166,7 @@ impl HeadTemplate {
         let coarse = coarse_vertices(&self.head, &neutral, device)?;
         let scale = map_scale(&map, None, self.config.working_scale);
         let detailed = DetailedHead::new(self.dense.clone(), &coarse, &map, scale, &self.config)?;
-        let sequence = expression_sequence(dims.expression, frames, amplitude, seed_i);
+        let sequence = performance(model, frames, amplitude, seed_i);
         let meshes = write_animation_frames(
             out, &self.head, &detailed, &base, &sequence, device, on_frame,
         )?;

@@ -2,8 +2,9 @@
 //!
 //! Which template the maps belong to: the flags `--template` (+ `--layout`, `--regions`),
 //! else the run folder's `template.json` (`{"template": …, "layout": …, "regions": …}`,
-//! paths relative to the run), else the built-in procedural head. Only the procedural
-//! head has a parametric model, so random identities and animation need it.
+//! paths relative to the run), else a built-in head model (`--model`: the ICT Face Model
+//! by default). Only a head model has parameters, so random identities and animation
+//! need one; a template file is used as it is.
 
 use super::staging_dir;
 use std::path::{Path, PathBuf};
@@ -20,23 +21,26 @@ use hc_geom::render::{
 use hc_geom::uv::{UvLayout, UvMap, write_map_npy};
 use hc_optim::detail::animate::{ParamValues, model_vertices};
 use hc_optim::detail::{DenseTemplate, DetailConfig, DetailedHead, HeadStatistics, random_params};
-use hc_optim::head::{HeadModel, ProceduralConfig, ProceduralModel};
+use hc_optim::head::{AnyHeadModel, HeadModel, HeadModelSpec};
 use serde::{Deserialize, Serialize};
 
 /// Which coarse template (and layout, regions) the maps belong to.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct TemplateSpec {
-    /// A coarse mesh (`.obj` with `vt`, or `.ply` with `layout`); none: the procedural head.
+    /// A coarse mesh (`.obj` with `vt`, or `.ply` with `layout`); none: the head model.
     pub template: Option<PathBuf>,
+    /// The head model used without a template file.
+    #[serde(default)]
+    pub model: HeadModelSpec,
     /// Its UV layout (`.obj` with `vt` on its faces, or `.npy` corner UVs).
     pub layout: Option<PathBuf>,
     /// Its named vertex regions (`regions.json`); default: `regions.json` beside it.
     pub regions: Option<PathBuf>,
-    /// The coarse procedural head (1,094 vertices) instead of the default (5,126).
+    /// Shorthand for the model `procedural-coarse` (1,094 vertices).
     #[serde(default)]
     pub coarse: bool,
     /// Parameter statistics random heads are drawn from (`HeadStatistics` JSON);
-    /// default: the procedural head's.
+    /// default: the model's.
     #[serde(default)]
     pub statistics: Option<PathBuf>,
 }
@@ -74,8 +78,8 @@ pub struct LoadedHead {
     pub mesh: TriMesh,
     pub layout: UvLayout,
     pub regions: VertexRegions,
-    /// The parametric model (procedural head only).
-    pub model: Option<ProceduralModel>,
+    /// The parametric model (none for a template file).
+    pub model: Option<AnyHeadModel>,
     /// What random heads are drawn from.
     pub statistics: HeadStatistics,
     pub description: String,
@@ -87,30 +91,33 @@ pub fn load_head(spec: &TemplateSpec, device: &Device) -> anyhow::Result<LoadedH
         Some(p) => {
             let text =
                 std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            serde_json::from_str(&text)
-                .with_context(|| format!("{}: not a statistics file", p.display()))?
+            Some(
+                serde_json::from_str(&text)
+                    .with_context(|| format!("{}: not a statistics file", p.display()))?,
+            )
         }
-        None => HeadStatistics::procedural(),
+        None => None,
     };
     match &spec.template {
         None => {
-            let config = if spec.coarse {
-                ProceduralConfig::coarse()
+            let model_spec = if spec.coarse {
+                HeadModelSpec::Procedural { coarse: true }
             } else {
-                ProceduralConfig::default()
+                spec.model.clone()
             };
-            let model = ProceduralModel::new(config, device)?;
+            let model = model_spec
+                .load(device)
+                .with_context(|| format!("loading the head model `{model_spec}`"))?;
             let t = model.template().clone();
+            let statistics =
+                statistics.unwrap_or_else(|| HeadStatistics::for_prior(&model.prior()));
             Ok(LoadedHead {
                 layout: UvLayout::from_mesh(&t.mesh)?,
                 mesh: t.mesh,
                 regions: t.regions,
                 model: Some(model),
                 statistics,
-                description: format!(
-                    "procedural head ({})",
-                    if spec.coarse { "coarse" } else { "default" }
-                ),
+                description: format!("head model `{model_spec}`"),
             })
         }
         Some(path) => {
@@ -134,7 +141,7 @@ pub fn load_head(spec: &TemplateSpec, device: &Device) -> anyhow::Result<LoadedH
                 layout,
                 regions,
                 model: None,
-                statistics,
+                statistics: statistics.unwrap_or_else(HeadStatistics::procedural),
                 description: path.display().to_string(),
             })
         }
@@ -297,7 +304,7 @@ pub fn coarse_vertices(
             if !zero {
                 bail!(
                     "{}: a template file has no parametric model; random identities, \
-                     expressions and animation need the procedural head",
+                     expressions and animation need a head model (--model)",
                     head.description
                 );
             }

@@ -33,3 +33,25 @@ pub fn flame_dir_or_skip(start: impl AsRef<Path>, test: &str) -> Option<PathBuf>
     }
     dir
 }
+
+/// The full ICT Face Model folder (`shared/data/ict-facekit`, holding `ict_facekit.npz`)
+/// beside an ancestor of `start`, or `$HEADCRAFT_ICT_DIR`; `None` after printing why the
+/// calling test is skipped. The built-in subset covers the same code without it.
+pub fn ict_dir_or_skip(start: impl AsRef<Path>, test: &str) -> Option<PathBuf> {
+    let found = match std::env::var_os("HEADCRAFT_ICT_DIR") {
+        Some(dir) => Some(PathBuf::from(dir)),
+        None => start
+            .as_ref()
+            .ancestors()
+            .map(|a| a.join("shared").join("data").join("ict-facekit"))
+            .find(|d| d.join("ict_facekit.npz").is_file()),
+    };
+    if found.is_none() {
+        eprintln!(
+            "skipped {test}: the full ICT Face Model was not found (no \
+             ../shared/data/ict-facekit and HEADCRAFT_ICT_DIR unset); the built-in subset \
+             covers the same code"
+        );
+    }
+    found
+}

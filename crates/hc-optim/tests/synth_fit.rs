@@ -34,10 +34,11 @@ fn quick_config(noise: f32) -> SynthConfig {
 
 fn subject(model: &ProceduralModel, seed: u64, hair: HairStyle, neutral: bool) -> SubjectSpec {
     let dims = model.dims();
-    let (expression, pose, translation) = random_expression(dims, seed + 1, neutral);
+    let (expression, pose, translation) =
+        random_expression(dims, &model.prior(), seed + 1, neutral);
     SubjectSpec {
         params: ParamValues {
-            shape: random_identity(dims, seed),
+            shape: random_identity(dims, &model.prior(), seed),
             expression,
             pose,
             translation,

@@ -33,6 +33,8 @@ enum Stored {
     U16(ArrayD<u16>),
     U32(ArrayD<u32>),
     U64(ArrayD<u64>),
+    /// Fixed-width unicode strings (`<U n`: n UTF-32 code units each, NUL-padded), flat.
+    Str(Vec<String>),
     /// Decoded (so invalid bytes are reported) but convertible to nothing we offer.
     Bool,
 }
@@ -50,6 +52,7 @@ impl Stored {
             Stored::U16(_) => "uint16",
             Stored::U32(_) => "uint32",
             Stored::U64(_) => "uint64",
+            Stored::Str(_) => "str",
             Stored::Bool => "bool",
         }
     }
@@ -201,6 +204,9 @@ fn parse_npy(bytes: &[u8], origin: &Origin<'_>) -> Result<Stored> {
             ))
         })?
         .clone();
+    if let Some(width) = unicode_width(&descr) {
+        return decode_unicode(bytes, data_start, &header.shape, width, &descr, origin);
+    }
     let item_size =
         dtype_size(&descr).ok_or_else(|| origin.err(format!("unsupported dtype `{descr}`")))?;
     let expected = header
@@ -238,6 +244,56 @@ fn parse_npy(bytes: &[u8], origin: &Origin<'_>) -> Result<Stored> {
         }
         _ => return Err(origin.err(format!("unsupported dtype `{descr}`"))),
     })
+}
+
+/// The width (code units) of a unicode dtype such as `<U15`.
+fn unicode_width(descr: &str) -> Option<usize> {
+    let rest = descr
+        .strip_prefix('<')
+        .or_else(|| descr.strip_prefix('|'))?;
+    rest.strip_prefix('U')?.parse().ok()
+}
+
+/// Decode a little-endian fixed-width UTF-32 array (NumPy's `str_` dtype) into strings,
+/// each with its NUL padding removed. Shape and length are checked before anything is
+/// allocated from them.
+fn decode_unicode(
+    bytes: &[u8],
+    data_start: usize,
+    shape: &[usize],
+    width: usize,
+    descr: &str,
+    origin: &Origin<'_>,
+) -> Result<Stored> {
+    let count = shape
+        .iter()
+        .try_fold(1usize, |acc, &d| acc.checked_mul(d))
+        .ok_or_else(|| origin.err(format!("shape {shape:?} overflows")))?;
+    let item = width
+        .checked_mul(4)
+        .filter(|&b| b > 0)
+        .ok_or_else(|| origin.err(format!("unsupported dtype `{descr}`")))?;
+    let data = &bytes[data_start..];
+    if count.checked_mul(item) != Some(data.len()) {
+        return Err(origin.err(format!(
+            "shape {shape:?} of `{descr}` needs {count}×{item} data bytes, file has {}",
+            data.len()
+        )));
+    }
+    data.chunks_exact(item)
+        .map(|s| {
+            s.chunks_exact(4)
+                .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+                .take_while(|&u| u != 0)
+                .map(|u| {
+                    char::from_u32(u).ok_or_else(|| {
+                        origin.err(format!("invalid code point {u:#x} in `{descr}`"))
+                    })
+                })
+                .collect::<Result<String>>()
+        })
+        .collect::<Result<Vec<String>>>()
+        .map(Stored::Str)
 }
 
 /// Item size of the dtypes we decode: `<`/`>`/`|` byte order, then kind and size.
@@ -290,9 +346,14 @@ pub fn write_npz(path: impl AsRef<Path>, arrays: &[(&str, NpzValue)]) -> Result<
 }
 
 /// A `.npz` archive opened for reading arrays by name, converting dtypes on the way.
+/// What an archive is read from: a file, or bytes held in memory (data built into the
+/// binary).
+trait NpzSource: Read + std::io::Seek + Send {}
+impl<T: Read + std::io::Seek + Send> NpzSource for T {}
+
 pub struct Npz {
     path: PathBuf,
-    zip: zip::ZipArchive<std::io::BufReader<std::fs::File>>,
+    zip: zip::ZipArchive<Box<dyn NpzSource>>,
     /// Array names (entry names without `.npy`), in archive order.
     names: Vec<String>,
 }
@@ -311,7 +372,16 @@ impl Npz {
     pub fn open(path: impl AsRef<Path>) -> Result<Npz> {
         let path = path.as_ref().to_path_buf();
         let file = std::fs::File::open(&path).map_err(|e| GeomError::io(&path, e))?;
-        let mut zip = zip::ZipArchive::new(std::io::BufReader::new(file))
+        Self::from_source(path, Box::new(std::io::BufReader::new(file)))
+    }
+
+    /// Read an archive held in memory; `name` stands for its path in error messages.
+    pub fn from_bytes(name: impl Into<PathBuf>, bytes: &'static [u8]) -> Result<Npz> {
+        Self::from_source(name.into(), Box::new(Cursor::new(bytes)))
+    }
+
+    fn from_source(path: PathBuf, source: Box<dyn NpzSource>) -> Result<Npz> {
+        let mut zip = zip::ZipArchive::new(source)
             .map_err(|e| GeomError::format(&path, format!("not a valid .npz (zip): {e}")))?;
         let mut names = Vec::with_capacity(zip.len());
         for i in 0..zip.len() {
@@ -351,6 +421,19 @@ impl Npz {
     pub fn i64(&mut self, name: &str) -> Result<ArrayD<i64>> {
         let stored = self.stored(name)?;
         stored.into_i64().map_err(|r| self.err(name, r))
+    }
+
+    /// Array `name` of NumPy unicode strings (`<U n`), flattened in C order.
+    pub fn strings(&mut self, name: &str) -> Result<Vec<String>> {
+        match self.stored(name)? {
+            Stored::Str(v) => Ok(v),
+            s => Err(self.err(name, format!("dtype {} is not a string type", s.dtype()))),
+        }
+    }
+
+    /// The path (or the name given to [`Npz::from_bytes`]) errors are reported against.
+    pub fn path(&self) -> &Path {
+        &self.path
     }
 
     fn err(&self, name: &str, reason: impl std::fmt::Display) -> GeomError {

@@ -35,6 +35,11 @@ pub struct HeadStatistics {
     /// Jaw opening (rotation about x, radians): mean and std, clamped at 0.
     pub jaw_mean: f64,
     pub jaw_std: f64,
+    /// Expression coefficients are blendshape weights in [0, 1] (ICT): a random head
+    /// activates one to four of them at weights up to `expression_std ·
+    /// expression_factor`, instead of drawing every component from a Gaussian.
+    #[serde(default)]
+    pub blendshapes: bool,
 }
 
 impl HeadStatistics {
@@ -47,6 +52,32 @@ impl HeadStatistics {
             expression_factor: 3.0,
             jaw_mean: 0.1,
             jaw_std: 0.05,
+            blendshapes: false,
+        }
+    }
+
+    /// The ICT Face Model's: identity N(0, 1) (its modes are unit-variance principal
+    /// components), one to four blendshapes at weights up to 0.2 × 3; the jaw opens
+    /// through the `jawOpen` blendshape, not a joint.
+    pub fn ict() -> HeadStatistics {
+        HeadStatistics {
+            shape_std: 1.0,
+            expression_std: 0.2,
+            expression_factor: 3.0,
+            jaw_mean: 0.0,
+            jaw_std: 0.0,
+            blendshapes: true,
+        }
+    }
+
+    /// The statistics that go with a model's parameter prior.
+    pub fn for_prior(prior: &crate::head::ParamPrior) -> HeadStatistics {
+        match prior.expression {
+            crate::head::ExpressionPrior::Blendshapes => HeadStatistics {
+                shape_std: prior.identity_std,
+                ..HeadStatistics::ict()
+            },
+            crate::head::ExpressionPrior::Gaussian { .. } => HeadStatistics::procedural(),
         }
     }
 }
@@ -75,9 +106,18 @@ pub fn random_params(
             .for_each(|x| *x = draw(&mut rng, stats.shape_std));
     }
     let es = stats.expression_std * stats.expression_factor;
-    p.expression
-        .iter_mut()
-        .for_each(|x| *x = draw(&mut rng, es));
+    if stats.blendshapes {
+        let n = p.expression.len();
+        if n > 0 {
+            for _ in 0..rng.random_range(1..=4.min(n)) {
+                p.expression[rng.random_range(0..n)] = rng.random_range(0.0..=es.clamp(0.0, 1.0));
+            }
+        }
+    } else {
+        p.expression
+            .iter_mut()
+            .for_each(|x| *x = draw(&mut rng, es));
+    }
     if dims.joints >= 3 {
         p.pose[6] = (stats.jaw_mean + draw(&mut rng, stats.jaw_std)).max(0.0);
     }
@@ -116,6 +156,51 @@ pub fn expression_sequence(
             e
         })
         .collect()
+}
+
+/// The blendshape pairs a [`blendshape_sequence`] plays, in order: a smile, the jaw
+/// opening, a blink (ARKit names, as ICT's).
+pub const PERFORMANCE: [(&str, &[&str]); 3] = [
+    ("smile", &["mouthSmile_L", "mouthSmile_R"]),
+    ("jaw open", &["jawOpen"]),
+    ("blink", &["eyeBlink_L", "eyeBlink_R"]),
+];
+
+/// `[frames][names.len()]` weights of a short performance on named blendshapes: each act
+/// of [`PERFORMANCE`] whose blendshapes the model has rises and falls in its own third of
+/// the sequence, `w(t) = peak · sin²(π t / T_act)` (neutral at every act's ends).
+/// `None` when the model has none of them (then use [`expression_sequence`]).
+pub fn blendshape_sequence(names: &[String], frames: usize, peak: f64) -> Option<Vec<Vec<f64>>> {
+    let acts: Vec<Vec<usize>> = PERFORMANCE
+        .iter()
+        .map(|(_, shapes)| {
+            shapes
+                .iter()
+                .filter_map(|s| names.iter().position(|n| n == s))
+                .collect::<Vec<usize>>()
+        })
+        .filter(|a| !a.is_empty())
+        .collect();
+    if acts.is_empty() {
+        return None;
+    }
+    let peak = peak.clamp(0.0, 1.0);
+    Some(
+        (0..frames)
+            .map(|t| {
+                let mut w = vec![0.0; names.len()];
+                // Which act frame t is in, and where in it.
+                let x = t as f64 * acts.len() as f64 / frames.max(1) as f64;
+                let act = (x.floor() as usize).min(acts.len() - 1);
+                let phase = x - act as f64;
+                let v = peak * (std::f64::consts::PI * phase).sin().powi(2);
+                for &i in &acts[act] {
+                    w[i] = v;
+                }
+                w
+            })
+            .collect(),
+    )
 }
 
 /// An expression sequence from a `.npy` file `[T, K]` (K ≤ `num_expression`; missing
@@ -306,6 +391,49 @@ mod tests {
         );
         assert!(peak[10..].iter().all(|x| *x == 0.0));
         assert_eq!(s, expression_sequence(12, 8, 2.0, 3));
+    }
+
+    #[test]
+    fn the_performance_smiles_opens_the_jaw_and_blinks_in_turn() {
+        let names: Vec<String> = [
+            "eyeBlink_L",
+            "eyeBlink_R",
+            "jawOpen",
+            "mouthSmile_L",
+            "mouthSmile_R",
+            "noseSneer_L",
+        ]
+        .map(String::from)
+        .to_vec();
+        let s = blendshape_sequence(&names, 30, 0.8).unwrap();
+        assert_eq!(s.len(), 30);
+        assert!(
+            s.iter()
+                .all(|w| w.len() == 6 && w.iter().all(|x| (0.0..=0.8 + 1e-12).contains(x)))
+        );
+        // Frame 5 is the smile's peak, 15 the jaw's, 25 the blink's; the sneer never moves.
+        assert!((s[5][3] - 0.8).abs() < 1e-9 && (s[5][4] - 0.8).abs() < 1e-9 && s[5][2] == 0.0);
+        assert!((s[15][2] - 0.8).abs() < 1e-9 && s[15][0] == 0.0 && s[15][3] == 0.0);
+        assert!((s[25][0] - 0.8).abs() < 1e-9 && (s[25][1] - 0.8).abs() < 1e-9);
+        assert!(s.iter().all(|w| w[5] == 0.0));
+        assert!(s[0].iter().all(|x| *x == 0.0));
+        assert!(blendshape_sequence(&["other".to_string()], 10, 1.0).is_none());
+    }
+
+    #[test]
+    fn blendshape_heads_have_a_few_weights_in_the_unit_range() {
+        let dims = ParamDims {
+            shape: 4,
+            expression: 53,
+            joints: 1,
+        };
+        let st = HeadStatistics::ict();
+        for seed in 0..20 {
+            let p = random_params(dims, &st, true, seed);
+            let active = p.expression.iter().filter(|x| **x != 0.0).count();
+            assert!(active <= 4, "{active} blendshapes active");
+            assert!(p.expression.iter().all(|x| (0.0..=0.6).contains(x)));
+        }
     }
 
     #[test]

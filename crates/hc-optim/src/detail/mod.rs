@@ -22,7 +22,10 @@ pub mod smooth;
 use hc_geom::subdiv::SubdivisionParams;
 use serde::{Deserialize, Serialize};
 
-pub use animate::{DetailedHead, HeadStatistics, expression_sequence, random_params};
+pub use animate::{
+    DetailedHead, HeadStatistics, PERFORMANCE, blendshape_sequence, expression_sequence,
+    random_params,
+};
 pub use apply::{apply_map, reassemble_map, smooth_face_half};
 pub use dense::{DenseTemplate, Derivation};
 pub use frames::{from_local, tangent_frames, to_local};

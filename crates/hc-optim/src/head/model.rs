@@ -11,6 +11,7 @@ use hc_geom::mesh::VertexRegions;
 
 use super::landmarks::LandmarkEmbedding;
 use super::params::{HeadParams, ParamDims};
+use super::prior::ParamPrior;
 use crate::error::{OptimError, Result};
 
 /// A head model's fixed topology: the rest mesh (with face-corner UVs when known) and
@@ -34,6 +35,16 @@ pub trait HeadModel {
 
     /// The model's landmark embedding, if it has one.
     fn landmark_embedding(&self) -> Option<&LandmarkEmbedding>;
+
+    /// How the parameters are distributed (random heads, fit ranges).
+    fn prior(&self) -> ParamPrior {
+        ParamPrior::default()
+    }
+
+    /// Names of the expression coefficients, when they have names (blendshapes).
+    fn expression_names(&self) -> Vec<String> {
+        Vec::new()
+    }
 
     /// Landmarks `[B, L, 3]` for parameters of batch B.
     fn landmarks(&self, params: &HeadParams) -> Result<Tensor<3>> {

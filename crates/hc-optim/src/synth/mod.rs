@@ -23,13 +23,17 @@ use hc_geom::tensor::tensor_to_f64;
 use hc_geom::{GeomError, TriMesh};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
+use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
 pub use displacement::{DetailSpec, HairStyle, displacement_heights};
 pub use scanner::{Scan, ScannerConfig, scan_surface};
 
+use crate::align::{Similarity, umeyama};
 use crate::error::{OptimError, Result};
-use crate::head::{HeadModel, HeadParams, ParamDims};
+use crate::head::{
+    ExpressionPrior, HeadModel, HeadParams, ParamDims, ParamPrior, ProceduralConfig, ProceduralHead,
+};
 
 /// Head-model parameters as plain vectors (one head).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -87,25 +91,30 @@ pub struct SubjectSpec {
 }
 
 fn gauss(rng: &mut StdRng) -> f64 {
-    let u1: f64 = rng.random_range(f64::MIN_POSITIVE..1.0);
-    let u2: f64 = rng.random();
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    rng.sample(StandardNormal)
 }
 
-/// Random identity β ~ N(0, 0.8²) (clamped to ±2), seeded.
-pub fn random_identity(dims: ParamDims, seed: u64) -> Vec<f64> {
+/// Random identity coefficients from `prior`: β ~ N(0, σ²) with σ = `prior.identity_std`,
+/// clamped to ±2.5σ (no caricatures), seeded.
+pub fn random_identity(dims: ParamDims, prior: &ParamPrior, seed: u64) -> Vec<f64> {
     let mut rng = StdRng::seed_from_u64(seed);
+    let s = prior.identity_std;
     (0..dims.shape)
-        .map(|_| (0.8 * gauss(&mut rng)).clamp(-2.0, 2.0))
+        .map(|_| (s * gauss(&mut rng)).clamp(-2.5 * s, 2.5 * s))
         .collect()
 }
 
-/// Random expression parameters for a model of `dims`: ψ ~ N(0, 0.6²) (clamped to ±2), a
-/// jaw opening in [0, 0.2] rad, a small head rotation (≤ ~6°) and translation (≤ 1 cm).
-/// Joint order as FLAME: global, neck, jaw, eyes (a one-joint model gets only the global
-/// rotation).
+/// Blendshapes active in one random expression: at most this many.
+const MAX_ACTIVE_BLENDSHAPES: usize = 4;
+
+/// Random expression parameters for a model of `dims`: ψ from `prior` (Gaussian
+/// components: N(0, σ²) clamped to ±2; blendshapes: one to four of them at weights in
+/// [0.2, 0.9], the rest 0), a jaw opening in [0, 0.2] rad for a model with a jaw joint, a
+/// small head rotation (≤ ~6°) and translation (≤ 1 cm). Joint order as FLAME: global,
+/// neck, jaw, eyes (a one-joint model gets only the global rotation).
 pub fn random_expression(
     dims: ParamDims,
+    prior: &ParamPrior,
     seed: u64,
     neutral: bool,
 ) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
@@ -121,9 +130,21 @@ pub fn random_expression(
     if dims.joints >= 3 {
         pose[6] = rng.random_range(0.0..0.2);
     }
-    let psi = (0..dims.expression)
-        .map(|_| (0.6 * gauss(&mut rng)).clamp(-2.0, 2.0))
-        .collect();
+    let psi = match prior.expression {
+        ExpressionPrior::Gaussian { std } => (0..dims.expression)
+            .map(|_| (std * gauss(&mut rng)).clamp(-2.0, 2.0))
+            .collect(),
+        ExpressionPrior::Blendshapes => {
+            let mut psi = vec![0.0; dims.expression];
+            if dims.expression > 0 {
+                let active = rng.random_range(1..=MAX_ACTIVE_BLENDSHAPES.min(dims.expression));
+                for _ in 0..active {
+                    psi[rng.random_range(0..dims.expression)] = rng.random_range(0.2..0.9);
+                }
+            }
+            psi
+        }
+    };
     (psi, pose, translation)
 }
 
@@ -172,7 +193,57 @@ pub struct Synthesizer<'a, M: HeadModel> {
     device: Device,
     /// `None` for `dense_levels = 0` (the coarse head is the dense one).
     subdivision: Option<Subdivision>,
+    /// The dense template's rest positions in the frame the displacement fields are
+    /// written in (the procedural head's).
+    detail_frame: Vec<Vec3>,
+    /// Metres of the displacement fields' frame per metre of the model's.
+    detail_scale: f32,
+    /// Dense vertices that take no displacement (eyes, inner mouth).
+    frozen: Vec<bool>,
     config: SynthConfig,
+}
+
+/// Regions that never carry hair or skin detail.
+const UNDISPLACED_REGIONS: [&str; 3] = ["left_eyeball", "right_eyeball", "inner_mouth"];
+
+/// The similarity that takes `model`'s rest landmarks onto the procedural head's, so
+/// displacement fields written on the procedural head land on the same features of any
+/// head model (identity for a model without landmarks).
+fn detail_frame<M: HeadModel>(model: &M, device: &Device) -> Result<Similarity> {
+    let identity = Similarity {
+        rotation: glam::Mat3::IDENTITY,
+        scale: 1.0,
+        translation: Vec3::ZERO,
+    };
+    let Some(embedding) = model.landmark_embedding() else {
+        return Ok(identity);
+    };
+    let reference = ProceduralHead::build(ProceduralConfig::coarse())?;
+    if embedding.len() != reference.landmarks.len() {
+        return Ok(identity);
+    }
+    let rest =
+        |m: &dyn Fn(&HeadParams) -> Result<Tensor<3>>, dims: ParamDims| -> Result<Vec<Vec3>> {
+            let v = tensor_to_f64(m(&HeadParams::zeros(1, dims, device))?)?;
+            Ok(v.chunks_exact(3)
+                .map(|c| Vec3::new(c[0] as f32, c[1] as f32, c[2] as f32))
+                .collect())
+        };
+    let src = rest(&|p| model.landmarks(p), model.dims())?;
+    let mesh = &reference.template.mesh;
+    let dst: Vec<Vec3> = reference
+        .landmarks
+        .faces()
+        .iter()
+        .zip(reference.landmarks.barycentrics())
+        .map(|(&f, b)| {
+            let t = mesh.faces()[f as usize];
+            (0..3)
+                .map(|c| mesh.positions()[t[c] as usize] * b[c] as f32)
+                .sum()
+        })
+        .collect();
+    umeyama(&src, &dst, true)
 }
 
 impl<'a, M: HeadModel> Synthesizer<'a, M> {
@@ -193,10 +264,29 @@ impl<'a, M: HeadModel> Synthesizer<'a, M> {
             0 => None,
             levels => Some(butterfly_uniform(&model.template().mesh, levels)?),
         };
+        let regions = match &subdivision {
+            Some(sub) => sub.operator.carry_regions(&model.template().regions)?,
+            None => model.template().regions.clone(),
+        };
+        let dense_rest = subdivision
+            .as_ref()
+            .map_or(&model.template().mesh, |s| &s.mesh)
+            .positions();
+        let mut frozen = vec![false; dense_rest.len()];
+        for name in UNDISPLACED_REGIONS {
+            for &v in regions.get(name).unwrap_or(&[]) {
+                frozen[v as usize] = true;
+            }
+        }
+        let frame = detail_frame(model, device)?;
+        let detail_frame = dense_rest.iter().map(|p| frame.apply(*p)).collect();
         Ok(Synthesizer {
             model,
             device: device.clone(),
             subdivision,
+            detail_frame,
+            detail_scale: frame.scale,
+            frozen,
             config,
         })
     }
@@ -225,7 +315,10 @@ impl<'a, M: HeadModel> Synthesizer<'a, M> {
             Some(sub) => sub.mesh.with_positions(sub.operator.apply(&coarse_pts)?)?,
             None => coarse.clone(),
         };
-        let heights = displacement_heights(self.dense_template().positions(), &spec.detail);
+        let mut heights = displacement_heights(&self.detail_frame, &spec.detail);
+        for (h, frozen) in heights.iter_mut().zip(&self.frozen) {
+            *h = if *frozen { 0.0 } else { *h / self.detail_scale };
+        }
         let normals = per_vertex_normals(&dense);
         let displacement: Vec<Vec3> = heights.iter().zip(&normals).map(|(h, n)| *n * *h).collect();
         let displaced = dense.with_positions(

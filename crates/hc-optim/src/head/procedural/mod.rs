@@ -34,6 +34,7 @@ use super::landmarks::LandmarkEmbedding;
 use super::lbs::{LbsData, LbsModel, LbsOutput};
 use super::model::{HeadModel, HeadTemplate};
 use super::params::{HeadParams, ParamDims};
+use super::prior::{ExpressionPrior, ParamPrior};
 use crate::error::{OptimError, Result};
 
 pub use synthetic_basis::SyntheticBasisConfig;
@@ -252,5 +253,14 @@ impl HeadModel for ProceduralModel {
 
     fn landmark_embedding(&self) -> Option<&LandmarkEmbedding> {
         self.landmarks.as_ref()
+    }
+
+    /// The procedural knobs are linearised around the mean head: identity N(0, 0.8²) and
+    /// expression fields N(0, 0.6²) give plausible, non-degenerate heads.
+    fn prior(&self) -> ParamPrior {
+        ParamPrior {
+            identity_std: 0.8,
+            expression: ExpressionPrior::Gaussian { std: 0.6 },
+        }
     }
 }
