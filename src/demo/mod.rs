@@ -14,6 +14,7 @@
 
 mod heads;
 mod inversion;
+mod output;
 mod report;
 
 use std::path::{Path, PathBuf};
@@ -48,9 +49,12 @@ pub enum Profile {
 
 #[derive(Debug, Args)]
 pub struct DemoArgs {
-    /// Output folder (created; existing files are replaced atomically).
+    /// Output folder: new or empty, or a previous demo's with `--overwrite`.
     #[arg(long, default_value = "demo-out")]
     pub out: PathBuf,
+    /// Replace the stage folders of a previous demo in `--out` (nothing else is touched).
+    #[arg(long)]
+    pub overwrite: bool,
     /// Settings preset; the flags below override it.
     #[arg(long, value_enum, default_value = "fast")]
     pub profile: Profile,
@@ -116,6 +120,18 @@ pub struct DemoSettings {
     pub inversion_steps: usize,
     pub point_inversion: bool,
     pub seed: u64,
+}
+
+impl DemoSettings {
+    /// Butterfly levels of the synthetic scans' ground truth: finer than the procedural
+    /// coarse head's registration template, as dense as the ICT head's (already 2.8× FLAME).
+    fn truth_levels(&self) -> u32 {
+        if matches!(self.model, HeadModelSpec::Procedural { coarse: true }) {
+            2
+        } else {
+            1
+        }
+    }
 }
 
 impl DemoArgs {
@@ -290,9 +306,9 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     let settings = args.settings()?;
     let out = &args.out;
     let start = std::time::Instant::now();
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     // Each stage writes into its own folder, replaced whole on a re-run.
-    let data = fresh_dir(&out.join("data"))?;
+    let mut output = output::DemoOutput::claim(out, args.overwrite)?;
+    let data = output.stage("data")?;
     write_dataset(&SynthArgs {
         count: settings.subjects,
         out: data.clone(),
@@ -300,7 +316,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         expressions: 1,
         pixel_mm: 1.5,
         noise_mm: 0.2,
-        dense_levels: 2,
+        dense_levels: settings.truth_levels(),
         model: ModelArg {
             model: settings.model.clone(),
             coarse: false,
@@ -309,7 +325,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     })
     .context("synthesising the dataset")?;
 
-    let registrations = fresh_dir(&out.join("registrations"))?;
+    let registrations = output.stage("registrations")?;
     let options = RegisterOptions {
         registration: RegistrationConfig {
             stage1: StageConfig {
@@ -355,17 +371,18 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     }
 
     // The training samples, one folder of maps.
-    let maps_dir = fresh_dir(&out.join("maps"))?;
+    let maps_dir = output.stage("maps")?;
     for s in &registration.scans {
         let from = registrations
             .join(&s.subject)
             .join(&s.expression)
             .join("training_sample.npy");
         let to = maps_dir.join(format!("{}_{}.npy", s.subject, s.expression));
-        std::fs::copy(&from, &to).with_context(|| format!("copying {}", from.display()))?;
+        let bytes = std::fs::read(&from).with_context(|| format!("reading {}", from.display()))?;
+        hc_geom::io::write_atomic(&to, &bytes)?;
     }
-    let gan = train_gan(&settings, &maps_dir, &fresh_dir(&out.join("gan"))?)?;
-    let samples = fresh_dir(&out.join("samples"))?;
+    let gan = train_gan(&settings, &maps_dir, &output.stage("gan")?)?;
+    let samples = output.stage("samples")?;
     let cpu = hc_geom::backend::device(hc_geom::backend::BackendKind::Cpu)?;
     let (maps, c, r) = generate(&out.join("gan"), settings.samples, 1.0, settings.seed, &cpu)?;
     write_maps(&maps, c, r, &samples)?;
@@ -374,14 +391,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     // the bare (pre-smoothed) templates of the same identities; then Table 1 against a
     // held-out synthetic set that nothing above has seen.
     let template = HeadTemplate::built_in(&settings.model, settings.subdivision, &cpu)?;
-    let ours = template.apply(
-        &maps,
-        c,
-        r,
-        settings.seed,
-        &fresh_dir(&out.join("heads"))?,
-        &cpu,
-    )?;
+    let ours = template.apply(&maps, c, r, settings.seed, &output.stage("heads")?, &cpu)?;
     let dataset = MapDataset::load(&maps_dir)?;
     let components = dataset.len().saturating_sub(1).clamp(1, 16);
     let pca_maps = pca_maps(&dataset, components, settings.samples, settings.seed)?;
@@ -390,12 +400,20 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         dataset.channels,
         dataset.resolution,
         settings.seed,
-        &fresh_dir(&out.join("pca_heads"))?,
+        &output.stage("pca_heads")?,
         &cpu,
     )?;
-    let animation = animate(&settings, &template, &maps, c, r, out, &cpu)?;
+    let animation = animate(
+        &settings,
+        &template,
+        &maps,
+        c,
+        r,
+        output.stage("animation")?,
+        &cpu,
+    )?;
 
-    let heldout = fresh_dir(&out.join("heldout"))?;
+    let heldout = output.stage("heldout")?;
     write_dataset(&SynthArgs {
         count: settings.subjects.max(2),
         out: heldout.clone(),
@@ -403,7 +421,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         expressions: 1,
         pixel_mm: 1.5,
         noise_mm: 0.2,
-        dense_levels: 2,
+        dense_levels: settings.truth_levels(),
         model: ModelArg {
             model: settings.model.clone(),
             coarse: false,
@@ -412,7 +430,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     })
     .context("synthesising the held-out set")?;
     let inversion = inversion::run(
-        &fresh_dir(&out.join("inversion"))?,
+        &output.stage("inversion")?,
         &inversion::InversionOptions {
             root: out,
             run: &out.join("gan"),
@@ -473,18 +491,17 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     crate::cli::Report::print(&summary, args.json)
 }
 
-/// Animate sample 0's head (its map, its identity) into `out/animation/`.
+/// Animate sample 0's head (its map, its identity) into the stage folder `dir`.
 fn animate(
     settings: &DemoSettings,
     template: &HeadTemplate,
     maps: &[Vec<f64>],
     c: usize,
     r: usize,
-    out: &Path,
+    dir: PathBuf,
     device: &burn::tensor::Device,
 ) -> anyhow::Result<AnimationSummary> {
     let start = std::time::Instant::now();
-    let dir = fresh_dir(&out.join("animation"))?;
     let bar = ProgressBar::new(settings.frames as u64).with_style(
         ProgressStyle::with_template("animate {bar:40} {pos}/{len} frames [{elapsed} < {eta}]")
             .map_err(|e| anyhow::anyhow!("progress style: {e}"))?,
@@ -556,13 +573,4 @@ fn train_gan(settings: &DemoSettings, maps: &Path, run: &Path) -> anyhow::Result
         d_loss: stats.d_loss,
         seconds: start.elapsed().as_secs_f64(),
     })
-}
-
-/// `dir`, emptied (a re-run replaces a stage's outputs whole).
-fn fresh_dir(dir: &Path) -> anyhow::Result<PathBuf> {
-    if dir.exists() {
-        std::fs::remove_dir_all(dir).with_context(|| format!("clearing {}", dir.display()))?;
-    }
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    Ok(dir.to_path_buf())
 }

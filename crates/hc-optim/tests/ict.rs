@@ -354,10 +354,8 @@ fn a_bald_model_scan_is_fitted_back_to_half_a_millimetre_on_the_face() {
         },
     };
     let sample = synth.synthesize(&spec, 3).unwrap();
-    let config = FitConfig {
-        surface_regions: vec!["face".into()],
-        ..FitConfig::default()
-    };
+    // Bald and beardless: the whole head is skin the model can reach.
+    let config = FitConfig::default();
     let fit = fit_head(
         &model,
         &sample.scan.mesh,
