@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, bail};
 use clap::{Args, Subcommand, ValueEnum};
 use hc_geom::io::write_atomic;
-use hc_geom::metrics::{MetricOptions, Normalization};
+use hc_geom::metrics::{CloudNormalization, MetricOptions};
 use hc_optim::head::{ProceduralConfig, ProceduralModel};
 use ndarray::{ArrayD, IxDyn};
 use serde::Serialize;
@@ -21,7 +21,7 @@ use crate::pipeline::heads::HeadTemplate;
 use hc_geom::subdiv::SubdivisionParams;
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
-pub enum NormalizationArg {
+pub enum CloudNormalizationArg {
     /// One similarity for all clouds: the reference set's unit sphere.
     Reference,
     /// Clouds as given, in the shared FLAME-metre frame.
@@ -30,12 +30,12 @@ pub enum NormalizationArg {
     PerCloud,
 }
 
-impl From<NormalizationArg> for Normalization {
-    fn from(n: NormalizationArg) -> Self {
+impl From<CloudNormalizationArg> for CloudNormalization {
+    fn from(n: CloudNormalizationArg) -> Self {
         match n {
-            NormalizationArg::Reference => Normalization::Reference,
-            NormalizationArg::Metres => Normalization::Metres,
-            NormalizationArg::PerCloud => Normalization::PerCloud,
+            CloudNormalizationArg::Reference => CloudNormalization::Reference,
+            CloudNormalizationArg::Metres => CloudNormalization::Metres,
+            CloudNormalizationArg::PerCloud => CloudNormalization::PerCloud,
         }
     }
 }
@@ -89,7 +89,7 @@ pub struct EvalArgs {
     pub seed: u64,
     /// Frame the clouds are compared in.
     #[arg(long, value_enum, default_value = "reference")]
-    pub normalization: NormalizationArg,
+    pub normalization: CloudNormalizationArg,
     /// Voxels per side of the JSD occupancy grid (sparse).
     #[arg(long, default_value_t = 512)]
     pub jsd_resolution: u32,

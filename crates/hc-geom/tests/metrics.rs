@@ -6,8 +6,9 @@ use glam::Vec3;
 use hc_geom::TriMesh;
 use hc_geom::mesh::primitives::icosphere;
 use hc_geom::metrics::{
-    GridBox, IndexedCloud, MetricOptions, Normalization, OccupancyGrid, ReferenceSet, chamfer_cd,
-    jensen_shannon_divergence, occupancy_jsd, pairwise_chamfer, sample_clouds, self_chamfer,
+    CloudNormalization, GridBox, IndexedCloud, MetricOptions, OccupancyGrid, ReferenceSet,
+    chamfer_cd, jensen_shannon_divergence, occupancy_jsd, pairwise_chamfer, sample_clouds,
+    self_chamfer,
 };
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
@@ -32,7 +33,7 @@ fn options(points: usize) -> MetricOptions {
     MetricOptions {
         points,
         seed: 7,
-        normalization: Normalization::Reference,
+        normalization: CloudNormalization::Reference,
         jsd_resolution: 16,
     }
 }
@@ -226,7 +227,7 @@ fn reference_normalisation_ignores_a_similarity_of_everything() {
     assert_eq!((a.cov, a.nna), (b.cov, b.nna));
     // In metres the same move scales MMD by 0.25².
     let metres = MetricOptions {
-        normalization: Normalization::Metres,
+        normalization: CloudNormalization::Metres,
         ..opts
     };
     let c = ReferenceSet::from_meshes(&refs, metres)
@@ -245,7 +246,7 @@ fn reference_normalisation_ignores_a_similarity_of_everything() {
     );
     // Per-cloud normalisation removes each cloud's own scale: scaled copies score as copies.
     let per = MetricOptions {
-        normalization: Normalization::PerCloud,
+        normalization: CloudNormalization::PerCloud,
         ..opts
     };
     let clouds = sample_clouds(&refs, 300, 9).unwrap();

@@ -13,7 +13,7 @@ use crate::sampling::sample_surface;
 /// a table uses.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum Normalization {
+pub enum CloudNormalization {
     /// The clouds as given: every set in the one shared frame (for heads, FLAME metres), so
     /// Chamfer distances are in m² and pose and scale differences count.
     Metres,
@@ -80,41 +80,44 @@ pub fn sample_clouds(meshes: &[TriMesh], points: usize, seed: u64) -> Result<Vec
         .collect()
 }
 
-/// The shared frame [`Normalization::Reference`] applies to every set: the one enclosing all
+/// The shared frame [`CloudNormalization::Reference`] applies to every set: the one enclosing all
 /// points of the reference `clouds` ([`SphereFrame::enclosing`]). `None` for the other modes.
 ///
-/// Errors: a reference without points under [`Normalization::Reference`].
-pub fn reference_frame(clouds: &[Vec<Vec3>], mode: Normalization) -> Result<Option<SphereFrame>> {
+/// Errors: a reference without points under [`CloudNormalization::Reference`].
+pub fn reference_frame(
+    clouds: &[Vec<Vec3>],
+    mode: CloudNormalization,
+) -> Result<Option<SphereFrame>> {
     match mode {
-        Normalization::Reference => SphereFrame::enclosing(clouds.iter().flatten())
+        CloudNormalization::Reference => SphereFrame::enclosing(clouds.iter().flatten())
             .map(Some)
             .ok_or_else(|| GeomError::InvalidArgument("the reference set has no points".into())),
-        Normalization::Metres | Normalization::PerCloud => Ok(None),
+        CloudNormalization::Metres | CloudNormalization::PerCloud => Ok(None),
     }
 }
 
 /// Normalise a set of clouds (`[M][n]`) in place as `mode` says: nothing for
-/// [`Normalization::Metres`], `frame` (from [`reference_frame`]) for
-/// [`Normalization::Reference`], each cloud's own [`SphereFrame`] for
-/// [`Normalization::PerCloud`].
+/// [`CloudNormalization::Metres`], `frame` (from [`reference_frame`]) for
+/// [`CloudNormalization::Reference`], each cloud's own [`SphereFrame`] for
+/// [`CloudNormalization::PerCloud`].
 ///
-/// Errors: [`Normalization::Reference`] without a frame.
+/// Errors: [`CloudNormalization::Reference`] without a frame.
 pub fn normalize_clouds(
     clouds: &mut [Vec<Vec3>],
-    mode: Normalization,
+    mode: CloudNormalization,
     frame: Option<SphereFrame>,
 ) -> Result<()> {
     match (mode, frame) {
-        (Normalization::Metres, _) => {}
-        (Normalization::Reference, Some(frame)) => clouds
+        (CloudNormalization::Metres, _) => {}
+        (CloudNormalization::Reference, Some(frame)) => clouds
             .par_iter_mut()
             .for_each(|c| c.iter_mut().for_each(|p| *p = frame.apply(*p))),
-        (Normalization::Reference, None) => {
+        (CloudNormalization::Reference, None) => {
             return Err(GeomError::InvalidArgument(
                 "reference normalisation needs the reference frame".into(),
             ));
         }
-        (Normalization::PerCloud, _) => clouds.par_iter_mut().for_each(|c| {
+        (CloudNormalization::PerCloud, _) => clouds.par_iter_mut().for_each(|c| {
             if let Some(frame) = SphereFrame::enclosing(c.iter()) {
                 c.iter_mut().for_each(|p| *p = frame.apply(*p));
             }

@@ -4,7 +4,9 @@ use glam::Vec3;
 use rayon::prelude::*;
 
 use super::chamfer_matrix::{DistanceMatrix, IndexedCloud, pairwise_chamfer, self_chamfer};
-use super::cloud::{Normalization, SphereFrame, normalize_clouds, reference_frame, sample_clouds};
+use super::cloud::{
+    CloudNormalization, SphereFrame, normalize_clouds, reference_frame, sample_clouds,
+};
 use super::coverage::{coverage, minimum_matching_distance, one_nn_accuracy};
 use super::jsd::{GridBox, occupancy_jsd};
 use crate::error::{GeomError, Result};
@@ -23,10 +25,10 @@ pub struct MetricOptions {
     /// `seed + 0x5EED00000001 + i`.
     pub seed: u64,
     /// Frame of the comparison (default: the reference set's unit sphere).
-    pub normalization: Normalization,
+    pub normalization: CloudNormalization,
     /// Voxels per side of the JSD occupancy grid (HeadCraft: 512). The grid is the cube
     /// `[-1, 1]³` after normalisation, or the reference's bounding cube grown by 10 % in
-    /// [`Normalization::Metres`].
+    /// [`CloudNormalization::Metres`].
     pub jsd_resolution: u32,
 }
 
@@ -35,7 +37,7 @@ impl Default for MetricOptions {
         MetricOptions {
             points: 10_000,
             seed: 0,
-            normalization: Normalization::Reference,
+            normalization: CloudNormalization::Reference,
             jsd_resolution: 512,
         }
     }
@@ -113,10 +115,10 @@ impl ReferenceSet {
         let frame = reference_frame(&clouds, options.normalization)?;
         normalize_clouds(&mut clouds, options.normalization, frame)?;
         let grid = match options.normalization {
-            Normalization::Metres => {
+            CloudNormalization::Metres => {
                 GridBox::enclosing(clouds.iter().flatten(), 0.1, options.jsd_resolution)?
             }
-            Normalization::Reference | Normalization::PerCloud => {
+            CloudNormalization::Reference | CloudNormalization::PerCloud => {
                 GridBox::unit(options.jsd_resolution)?
             }
         };
@@ -147,7 +149,7 @@ impl ReferenceSet {
         &self.options
     }
 
-    /// The shared frame ([`Normalization::Reference`] only).
+    /// The shared frame ([`CloudNormalization::Reference`] only).
     pub fn frame(&self) -> Option<SphereFrame> {
         self.frame
     }

@@ -4,7 +4,7 @@
 //! occupancy grids.
 //!
 //! * [`cloud`]: clouds sampled from meshes (seeded, in parallel) and their
-//!   [`Normalization`] (metres, the reference set's unit sphere, or each cloud's own).
+//!   [`CloudNormalization`] (metres, the reference set's unit sphere, or each cloud's own).
 //! * [`chamfer_matrix`]: `CD(X, Y)` on k-d trees built once per cloud, every pair of two
 //!   sets in parallel (rayon).
 //! * [`coverage`]: MMD, COV and 1-NNA from Chamfer matrices.
@@ -21,7 +21,9 @@ pub mod jsd;
 pub use chamfer_matrix::{
     DistanceMatrix, IndexedCloud, chamfer_cd, pairwise_chamfer, self_chamfer,
 };
-pub use cloud::{Normalization, SphereFrame, normalize_clouds, reference_frame, sample_clouds};
+pub use cloud::{
+    CloudNormalization, SphereFrame, normalize_clouds, reference_frame, sample_clouds,
+};
 pub use coverage::{coverage, minimum_matching_distance, one_nn_accuracy};
 pub use evaluate::{MetricOptions, ReferenceSet, SetMetrics, SetScore};
 pub use jsd::{GridBox, OccupancyGrid, jensen_shannon_divergence, occupancy_jsd};
