@@ -100,7 +100,7 @@ fn report_linear_field(name: &str, mesh: &TriMesh, layout: &UvLayout, res: usize
         r.max_difference,
         r.mean_difference,
         r.outside_map,
-        baked.map.data.iter().fold(0.0f32, |m, v| m.max(v.abs())),
+        baked.map.data().iter().fold(0.0f32, |m, v| m.max(v.abs())),
     );
 }
 

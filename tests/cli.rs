@@ -255,7 +255,11 @@ fn demo_runs_the_pipeline_and_its_report_links_resolve() {
         }
     }
     assert!(links >= 2 * 4 + 2 + 2 * 2 + 1 + 1 + 3 + 4, "{links} links");
-    let sample = hc_geom::uv::read_map_npy(out.join("samples/map-00000.npy")).unwrap();
+    let sample = hc_geom::uv::read_map(
+        out.join("samples/map-00000.npy"),
+        hc_geom::uv::WORKING_UNITS,
+    )
+    .unwrap();
     assert_eq!(sample.shape(), [6, 16, 16]);
     assert!(
         s.get("stages_pending").is_none(),
@@ -302,9 +306,11 @@ fn demo_runs_the_pipeline_and_its_report_links_resolve() {
     }
     let f = uv["observed_fraction"].as_f64().unwrap();
     assert!((0.1..0.5).contains(&f), "observed fraction {f}");
-    let completed = hc_geom::uv::read_map_npy(out.join("inversion/uv/map.npy")).unwrap();
+    let completed =
+        hc_geom::uv::read_map(out.join("inversion/uv/map.npy"), hc_geom::uv::WORKING_UNITS)
+            .unwrap();
     assert_eq!(completed.shape(), [6, 16, 16]);
-    assert!(completed.data.iter().all(|v| v.is_finite()));
+    assert!(completed.data().iter().all(|v| v.is_finite()));
     let pts = &s["inversion"]["points"];
     for k in [
         "observed_start_mm",

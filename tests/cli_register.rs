@@ -298,6 +298,7 @@ fn flame_uv_masks_freeze_the_face_and_the_map_is_baked_in_the_custom_layout() {
     // Stage 1 moves the hair region only; stage 2 all but ears, eyeballs, nostrils, mouth.
     assert!((0.2..0.8).contains(&f1) && f2 > f1 && f2 < 1.0, "{f1} {f2}");
     assert_eq!(scan["max_frozen_offset"].as_f64().unwrap(), 0.0);
-    let map = hc_geom::uv::read_map_npy(out.join("s/e/offset_map.npy")).unwrap();
+    let map =
+        hc_geom::uv::read_map(out.join("s/e/offset_map.npy"), hc_geom::uv::WORKING_UNITS).unwrap();
     assert_eq!(map.shape(), [3, 256, 256]);
 }

@@ -10,7 +10,9 @@ use std::process::Output;
 use glam::Vec3;
 use hc_geom::mesh::per_vertex_normals;
 use hc_geom::subdiv::SubdivisionParams;
-use hc_geom::uv::{BakeOptions, UvLayout, bake_vertex_values, to_training_sample, write_map_npy};
+use hc_geom::uv::{
+    BakeOptions, UvLayout, WORKING_UNITS, bake_vertex_values, to_training_sample, write_map,
+};
 use hc_optim::detail::DenseTemplate;
 use hc_optim::head::{ProceduralConfig, ProceduralHead};
 use hc_optim::synth::displacement::{DetailSpec, HairStyle, displacement_heights};
@@ -65,7 +67,12 @@ fn hair_map(path: &Path) {
         &BakeOptions::square(256, 8),
     )
     .unwrap();
-    write_map_npy(path, &to_training_sample(&baked.map, 64).unwrap()).unwrap();
+    write_map(
+        path,
+        &to_training_sample(&baked.map, 64).unwrap(),
+        WORKING_UNITS,
+    )
+    .unwrap();
     let _ = Vec3::ZERO;
 }
 
@@ -199,7 +206,12 @@ fn a_hair_map_samples_and_animates_on_the_procedural_head() {
 
     // A zero map without post-processing gives the dense template back exactly.
     let zero = tmp.path().join("zero.npy");
-    write_map_npy(&zero, &hc_geom::uv::UvMap::zeros(3, 16, 16).unwrap()).unwrap();
+    write_map(
+        &zero,
+        &hc_geom::uv::UvMap::zeros(3, 16, 16).unwrap(),
+        WORKING_UNITS,
+    )
+    .unwrap();
     let z = tmp.path().join("zero");
     let mut args = vec![
         "sample",
@@ -382,7 +394,12 @@ fn bad_input_fails_cleanly() {
         "no-run",
     );
     let two = tmp.path().join("two.npy");
-    write_map_npy(&two, &hc_geom::uv::UvMap::zeros(2, 4, 4).unwrap()).unwrap();
+    write_map(
+        &two,
+        &hc_geom::uv::UvMap::zeros(2, 4, 4).unwrap(),
+        WORKING_UNITS,
+    )
+    .unwrap();
     assert_clean_failure(
         &headcraft(&[
             "sample",
@@ -399,7 +416,12 @@ fn bad_input_fails_cleanly() {
     let bad = tmp.path().join("expr.npy");
     hc_geom::io::write_npy(&bad, &ndarray::ArrayD::<f32>::zeros(vec![3, 40])).unwrap();
     let zero = tmp.path().join("zero.npy");
-    write_map_npy(&zero, &hc_geom::uv::UvMap::zeros(3, 8, 8).unwrap()).unwrap();
+    write_map(
+        &zero,
+        &hc_geom::uv::UvMap::zeros(3, 8, 8).unwrap(),
+        WORKING_UNITS,
+    )
+    .unwrap();
     assert_clean_failure(
         &headcraft(&[
             "animate",

@@ -238,9 +238,12 @@ fn a_synth_dataset_feeds_the_registration() {
     for f in SCAN_OUTPUTS.iter().chain(MAP_OUTPUTS) {
         assert!(leaf.join(f).is_file(), "missing {f}");
     }
-    let map = hc_geom::uv::read_map_npy(leaf.join("offset_map.npy")).unwrap();
+    let map =
+        hc_geom::uv::read_map(leaf.join("offset_map.npy"), hc_geom::uv::WORKING_UNITS).unwrap();
     assert_eq!(map.shape(), [3, 128, 128]);
-    let sample = hc_geom::uv::read_map_npy(leaf.join("training_sample.npy")).unwrap();
+    let sample =
+        hc_geom::uv::read_map(leaf.join("training_sample.npy"), hc_geom::uv::WORKING_UNITS)
+            .unwrap();
     assert_eq!(sample.shape(), [6, 256, 256]);
     // The map reads back the registered displacements at the template's vertices.
     let template = hc_geom::io::read_mesh(leaf.join("template_dense.ply")).unwrap();
@@ -251,6 +254,6 @@ fn a_synth_dataset_feeds_the_registration() {
         .zip(registered.positions())
         .map(|(t, r)| (*r - *t).length())
         .fold(0.0f32, f32::max);
-    assert!(largest > 0.0 && map.data.iter().all(|x| x.is_finite()));
-    assert!(map.data.iter().any(|x| x.abs() > 0.1 * largest));
+    assert!(largest > 0.0 && map.data().iter().all(|x| x.is_finite()));
+    assert!(map.data().iter().any(|x| x.abs() > 0.1 * largest));
 }

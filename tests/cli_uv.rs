@@ -10,7 +10,7 @@ use std::process::Output;
 
 use hc_geom::io::{PlyEncoding, read_npy_f32, read_png, write_obj, write_ply};
 use hc_geom::mesh::primitives::{hemisphere_uvs, icosphere};
-use hc_geom::uv::{UvMap, write_map_npy};
+use hc_geom::uv::{UvMap, WORKING_UNITS, write_map};
 
 fn ok(out: &Output) {
     assert!(
@@ -239,7 +239,7 @@ fn bad_input_fails_cleanly() {
     assert_clean_failure(&out, &layout, &out_map);
     // Wrong map size: a 6-channel map is not an offset map.
     let six = dir.path().join("six.npy");
-    write_map_npy(&six, &UvMap::zeros(6, 8, 8).unwrap()).unwrap();
+    write_map(&six, &UvMap::zeros(6, 8, 8).unwrap(), WORKING_UNITS).unwrap();
     let out = headcraft(&[
         "uv",
         "sample",

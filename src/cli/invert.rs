@@ -11,13 +11,13 @@ use clap::{Args, ValueEnum};
 use glam::Vec3;
 use hc_gan::Generator;
 use hc_gan::checkpoint;
-use hc_gan::dataset::{MapDataset, Normalization, read_map};
+use hc_gan::dataset::{MapDataset, Normalization};
 use hc_gan::rng::{tensor_from_f64, to_f64_vec};
 use hc_gan::train::run::{normalization_path, write_grid_png_values};
 use hc_geom::TriMesh;
 use hc_geom::io::{read_mesh, read_point_cloud, write_atomic, write_mesh, write_npy, write_png};
 use hc_geom::render::{OrthoView, render_shaded_views};
-use hc_geom::uv::{UvMap, preview_map};
+use hc_geom::uv::{UvMap, WORKING_UNITS, preview_map, read_map, read_map_with_holes};
 use hc_invert::{
     LatentSpace, MapLayout, MapLoss, MapTarget, PointTerm, PointsConfig, ProjectConfig, Projection,
     Schedule, UvTemplate, invert_points, project, transfer_region,
@@ -46,12 +46,13 @@ pub struct InvertArgs {
     /// A run folder written by `headcraft train`.
     #[arg(long)]
     pub run: PathBuf,
-    /// Target map (`.npy` `[C, R, R]` in the data's units, or 16-bit PNG), the run's size;
-    /// non-finite texels count as unobserved.
+    /// Target map, the run's size, in the units the run's data was read in: `.npy`
+    /// `[C, R, R]` as stored, or a 16-bit PNG in the official ±20 working-unit encoding (as
+    /// `train` reads PNGs); non-finite `.npy` texels count as unobserved.
     #[arg(long, conflicts_with = "points")]
     pub map: Option<PathBuf>,
-    /// Observed texels (`.npy` `[R, R]`, `[1, R, R]` or `[C, R, R]`, or a PNG; ≥ 0.5 =
-    /// observed). Default: every finite texel.
+    /// Observed texels (`.npy` `[R, R]`, `[1, R, R]` or `[C, R, R]`, or a 16-bit PNG: black
+    /// unobserved, white observed; ≥ 0.5 = observed). Default: every finite texel.
     #[arg(long, requires = "map")]
     pub mask: Option<PathBuf>,
     /// Region transfer (HeadCraft Fig. 8, right): a second head's map (same format as
@@ -214,8 +215,8 @@ pub fn invert(args: &InvertArgs) -> anyhow::Result<InvertSummary> {
     let device = hc_geom::backend::cpu_autodiff();
     let (g, config) = checkpoint::load_generator(&args.run, &device)
         .with_context(|| format!("loading the run {}", args.run.display()))?;
-    let norm = Normalization::load(&normalization_path(&args.run))?;
     let (c, r) = (config.generator.channels, config.generator.resolution);
+    let norm = Normalization::load_for(&normalization_path(&args.run), c)?;
     let template = match &args.template {
         Some(p) => Some(read_template(p, &device)?),
         None => None,
@@ -272,9 +273,10 @@ fn read_template(path: &Path, device: &Device) -> anyhow::Result<UvTemplate> {
     UvTemplate::from_mesh(&mesh, device).with_context(|| format!("template {}", path.display()))
 }
 
-/// `[R·R]` or `[C·R·R]` 0/1 values from a mask file.
+/// `[R·R]` or `[C·R·R]` 0/1 values from a mask file (a 16-bit PNG mask: black 0, white 1).
 fn read_mask(path: &Path, c: usize, r: usize) -> anyhow::Result<(usize, Vec<f64>)> {
-    let (mc, h, w, v) = read_map(path)?;
+    let m = read_map(path, WORKING_UNITS)?;
+    let (mc, h, w, v) = (m.channels(), m.height(), m.width(), m.to_f64());
     if h != r || w != r || (mc != 1 && mc != c) {
         bail!(
             "{}: mask is [{mc}, {h}, {w}], expected [1, {r}, {r}] or [{c}, {r}, {r}]",
@@ -337,10 +339,7 @@ fn apply_map(
     device: &Device,
 ) -> anyhow::Result<(TriMesh, Vec<f64>, [usize; 3])> {
     // `map` is raw: to_uv_map de-normalises, so pass the identity statistics.
-    let identity = Normalization {
-        mean: vec![0.0; norm.mean.len()],
-        std: vec![1.0; norm.std.len()],
-    };
+    let identity = Normalization::identity(norm.channels())?;
     let t = tensor_from_f64(map.to_vec(), [1, c, r, r], device);
     let uv = MapLayout::for_channels(c).to_uv_map(t, &identity)?;
     let [_, uc, h, w] = uv.dims();
@@ -378,7 +377,9 @@ fn load_target(
     r: usize,
     device: &Device,
 ) -> anyhow::Result<LoadedTarget> {
-    let (mc, h, w, raw) = read_map(path)?;
+    // The one map reader, in the run's units (working units: training samples, PNGs).
+    let map = read_map_with_holes(path, WORKING_UNITS)?;
+    let (mc, h, w, raw) = (map.channels(), map.height(), map.width(), map.to_f64());
     if (mc, h, w) != (c, r, r) {
         bail!(
             "{}: map is [{mc}, {h}, {w}], the run's generator makes [{c}, {r}, {r}]",
@@ -402,12 +403,12 @@ fn load_target(
         }
     }
     let mc = mask.len() / hw;
-    let mut normed = raw.clone();
-    for (i, v) in normed.iter_mut().enumerate() {
-        let k = i / hw;
-        let (m, s) = (norm.mean[k % norm.mean.len()], norm.std[k % norm.std.len()]);
-        *v = if v.is_finite() { (*v - m) / s } else { 0.0 };
-    }
+    let mut normed: Vec<f64> = raw
+        .iter()
+        .map(|v| if v.is_finite() { *v } else { 0.0 })
+        .collect();
+    norm.normalize(&mut normed, hw)
+        .with_context(|| format!("normalising {}", path.display()))?;
     let target = MapTarget::new(
         tensor_from_f64(normed, [1, c, r, r], device),
         Some(tensor_from_f64(mask.clone(), [1, mc, r, r], device)),
@@ -490,7 +491,7 @@ fn invert_map(
     let cfg = project_config(args, space);
     let p = project(g, t.target.clone(), &cfg, device)?;
     let mut completed = p.map.clone();
-    norm.denormalize(&mut completed, hw);
+    norm.denormalize(&mut completed, hw)?;
     let raw = &t.raw;
 
     let out = &args.out;
@@ -551,7 +552,8 @@ fn invert_map(
 
 /// The region mask of `--region` as `[C·R·R]` 0/1 values (see [`InvertArgs::region`]).
 fn read_region(path: &Path, c: usize, r: usize) -> anyhow::Result<Vec<f64>> {
-    let (mc, h, w, v) = read_map(path)?;
+    let m = read_map(path, WORKING_UNITS)?;
+    let (mc, h, w, v) = (m.channels(), m.height(), m.width(), m.to_f64());
     let bin = |x: f64| if x >= 0.5 { 1.0 } else { 0.0 };
     let hw = r * r;
     if h == r && w == r && (mc == 1 || mc == c) {
@@ -561,13 +563,12 @@ fn read_region(path: &Path, c: usize, r: usize) -> anyhow::Result<Vec<f64>> {
     }
     if MapLayout::for_channels(c) == MapLayout::Halves && mc == 1 && h == r && w == 2 * r {
         // Split the UV square into the training layout's halves: channel k is half k / (C/2).
-        let m = UvMap::new(1, h, w, v.iter().map(|&x| x as f32).collect())?;
         let halves = hc_geom::uv::split_halves(&m)?;
         let half_c = c / 2;
         return Ok((0..c * hw)
             .map(|i| {
                 let (k, t) = (i / hw, i % hw);
-                bin(halves.data[(k / half_c) * hw + t] as f64)
+                bin(f64::from(halves.data()[(k / half_c) * hw + t]))
             })
             .collect());
     }
@@ -618,15 +619,15 @@ fn invert_region(
             path.display()
         )
     })?;
-    let raw_of = |m: &[f64]| {
+    let raw_of = |m: &[f64]| -> anyhow::Result<Vec<f64>> {
         let mut m = m.to_vec();
-        norm.denormalize(&mut m, hw);
-        m
+        norm.denormalize(&mut m, hw)?;
+        Ok(m)
     };
     let (blended, fit_source, fit_other) = (
-        raw_of(&tr.map),
-        raw_of(&tr.rest_source.map),
-        raw_of(&tr.region_source.map),
+        raw_of(&tr.map)?,
+        raw_of(&tr.rest_source.map)?,
+        raw_of(&tr.region_source.map)?,
     );
     let out = &args.out;
     let mut files = Vec::new();
@@ -715,12 +716,12 @@ pub(crate) fn mean_map(
             let mut m: Vec<f64> = (0..c * hw)
                 .map(|i| ds.maps.iter().map(|x| x[i]).sum::<f64>() / n)
                 .collect();
-            ds.normalization.denormalize(&mut m, hw);
+            ds.normalization.denormalize(&mut m, hw)?;
             Ok((m, format!("per-texel mean of {}", dir.display())))
         }
         None => {
             let mut m = vec![0.0; c * hw];
-            norm.denormalize(&mut m, hw);
+            norm.denormalize(&mut m, hw)?;
             Ok((m, "per-channel means of normalization.json".into()))
         }
     }
@@ -743,7 +744,7 @@ fn write_mesh_outputs(
     write_array(&f, &dims, uv)?;
     files.push(f);
     let [c, h, w] = dims;
-    let m = UvMap::new(c, h, w, uv.iter().map(|&v| v as f32).collect())?;
+    let m = UvMap::from_f64(c, h, w, uv)?;
     let f = out.join("uv_map.png");
     write_png(&f, &preview_map(&m)?)?;
     files.push(f);
@@ -806,12 +807,8 @@ fn invert_cloud(
     let own = match layout {
         MapLayout::Square => fit.map.clone(),
         MapLayout::Halves => {
-            let m = UvMap::new(uc, h, w, fit.map.iter().map(|&v| v as f32).collect())?;
-            hc_geom::uv::split_halves(&m)?
-                .data
-                .iter()
-                .map(|&v| v as f64)
-                .collect()
+            let m = UvMap::from_f64(uc, h, w, &fit.map)?;
+            hc_geom::uv::split_halves(&m)?.to_f64()
         }
     };
     write_array(&f, &[c, h, own.len() / (c * h)], &own)?;

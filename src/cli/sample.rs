@@ -6,12 +6,12 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, bail};
 use clap::{Args, ValueEnum};
 use hc_gan::checkpoint::load_generator;
-use hc_gan::dataset::{Normalization, list_maps, read_map};
+use hc_gan::dataset::{Normalization, list_maps};
 use hc_gan::latent::{draw_latents, lerp, map_latents, nearest_by_l2, slerp, synthesize_w};
 use hc_gan::train::run::normalization_path;
 use hc_geom::io::write_atomic;
 use hc_geom::subdiv::SubdivisionParams;
-use hc_geom::uv::{UvMap, read_map as read_uv_map};
+use hc_geom::uv::{UvMap, WORKING_UNITS, read_map};
 use hc_optim::detail::animate::read_expression_sequence;
 use hc_optim::detail::{DenseTemplate, Derivation, DetailConfig, expression_sequence};
 use serde::Serialize;
@@ -150,7 +150,9 @@ pub struct SampleArgs {
     /// Also write K heads interpolating samples 0 and 1 (W lerp and Z slerp).
     #[arg(long, default_value_t = 0)]
     pub interpolate: usize,
-    /// A folder of training maps: report each sample's nearest one by L2 over the scalp half.
+    /// A folder of training maps: report each sample's nearest one by L2 over the scalp half,
+    /// in working units (the folder read as `train` reads it; samples converted by
+    /// `--map-scale` and the working scale).
     #[arg(long)]
     pub nearest: Option<PathBuf>,
     #[arg(long)]
@@ -204,7 +206,7 @@ struct RunMaps {
 }
 
 fn to_uv_map(m: &[f64], c: usize, r: usize) -> anyhow::Result<UvMap> {
-    Ok(UvMap::new(c, r, r, m.iter().map(|&v| v as f32).collect())?)
+    Ok(UvMap::from_f64(c, r, r, m)?)
 }
 
 pub fn sample(args: &SampleArgs) -> anyhow::Result<()> {
@@ -282,7 +284,9 @@ pub fn sample(args: &SampleArgs) -> anyhow::Result<()> {
         )
         .with_context(|| format!("writing {}", dest.display()))?;
         if let Some((files, data)) = &training {
-            report.nearest = Some(nearest(map, files, data)?);
+            // Mesh units per map unit times working units per mesh unit.
+            let working = scale * config.working_scale;
+            report.nearest = Some(nearest(map, working, files, data)?);
         }
         heads.push(report);
     }
@@ -307,13 +311,15 @@ pub fn sample(args: &SampleArgs) -> anyhow::Result<()> {
 }
 
 /// A map file with 3 (offsets) or 6 (training sample) channels; errors name the file.
+/// Mesh units: a 16-bit PNG is decoded from working units by `working_scale`, as the
+/// `.npy` offset maps beside it store mesh units.
 fn read_checked_map(path: &Path, working_scale: f32) -> anyhow::Result<UvMap> {
-    let map = read_uv_map(path, working_scale)?;
-    if map.channels != 3 && map.channels != 6 {
+    let map = read_map(path, working_scale)?;
+    if map.channels() != 3 && map.channels() != 6 {
         bail!(
             "{}: a map of {} channels is neither an offset map (3) nor a training sample (6)",
             path.display(),
-            map.channels
+            map.channels()
         );
     }
     Ok(map)
@@ -321,6 +327,8 @@ fn read_checked_map(path: &Path, working_scale: f32) -> anyhow::Result<UvMap> {
 
 type Training = (Vec<PathBuf>, Vec<Vec<f64>>);
 
+/// The maps of `dir` as the training dataset reads them (working units), each in the
+/// 6-channel training layout so that offset maps and training samples compare alike.
 fn read_training(dir: &Path) -> anyhow::Result<Training> {
     let files = list_maps(dir)?;
     if files.is_empty() {
@@ -328,20 +336,40 @@ fn read_training(dir: &Path) -> anyhow::Result<Training> {
     }
     let data = files
         .iter()
-        .map(|f| read_map(f).map(|m| m.3))
-        .collect::<hc_gan::Result<Vec<_>>>()?;
+        .map(|f| -> anyhow::Result<Vec<f64>> {
+            let m = read_map(f, WORKING_UNITS)?;
+            Ok(six_channels(&m)
+                .with_context(|| format!("{}", f.display()))?
+                .to_f64())
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
     Ok((files, data))
 }
 
-/// Nearest training map by L2 over the scalp: channels 3..6 of a 6-channel training
-/// sample (its right half); a 3-channel map is split into halves first.
-fn nearest(map: &UvMap, files: &[PathBuf], data: &[Vec<f64>]) -> anyhow::Result<Nearest> {
-    let six = match map.channels {
+/// A map in the 6-channel training layout: as is, or a 3-channel map split into halves.
+fn six_channels(map: &UvMap) -> anyhow::Result<UvMap> {
+    Ok(match map.channels() {
         6 => map.clone(),
         _ => hc_geom::uv::split_halves(map)?,
-    };
-    let q: Vec<f64> = six.data.iter().map(|&v| v as f64).collect();
-    let hw = six.height * six.width;
+    })
+}
+
+/// Nearest training map by L2 over the scalp: channels 3..6 of a 6-channel training
+/// sample (its right half); a 3-channel map is split into halves first. `working` turns
+/// the map's values into working units, the units the training maps are read in.
+fn nearest(
+    map: &UvMap,
+    working: f32,
+    files: &[PathBuf],
+    data: &[Vec<f64>],
+) -> anyhow::Result<Nearest> {
+    let six = six_channels(map)?;
+    let q: Vec<f64> = six
+        .data()
+        .iter()
+        .map(|&v| f64::from(v) * f64::from(working))
+        .collect();
+    let hw = six.height() * six.width();
     let (i, d) = nearest_by_l2(&q, data, hw, 3..6)
         .with_context(|| format!("comparing with the maps beside {}", files[0].display()))?;
     Ok(Nearest {
@@ -361,7 +389,7 @@ fn interpolate(
     device: &burn::tensor::Device,
 ) -> anyhow::Result<Vec<HeadReport>> {
     let (g, _) = load_generator(run, device)?;
-    let norm = Normalization::load(&normalization_path(run))?;
+    let norm = Normalization::load_for(&normalization_path(run), rm.c)?;
     let zs = draw_latents(&g, 2, args.seed);
     let ws = map_latents(&g, &zs, device)?;
     let k = args.interpolate;
@@ -375,7 +403,7 @@ fn interpolate(
     for (name, path) in [("w", w_path), ("z", z_ws)] {
         let maps = synthesize_w(&g, &path, args.truncation, device)?;
         for (j, mut m) in maps.into_iter().enumerate() {
-            norm.denormalize(&mut m, rm.r * rm.r);
+            norm.denormalize(&mut m, rm.r * rm.r)?;
             let map = to_uv_map(&m, rm.c, rm.r)?;
             let scale = map_scale(&map, args.detail.map_scale, config.working_scale);
             let dest = args.out.join(format!("interp-{name}-{j:02}"));

@@ -10,7 +10,7 @@ use hc_geom::io::{read_mesh, write_npy, write_png};
 use hc_geom::uv::{
     BakeOptions, SEAM_TOLERANCE, UvLayout, UvMap, bake_offset_map, map_to_tensor, preview_layout,
     preview_map, read_layout_npy, read_layout_obj, read_map, sample_bilinear, seam_report,
-    seam_vertices, vertex_corner_uvs, write_map_npy, write_map_png16,
+    seam_vertices, vertex_corner_uvs, write_map,
 };
 use ndarray::{ArrayD, IxDyn};
 use serde::Serialize;
@@ -168,11 +168,6 @@ fn resolve_layout(
     }
 }
 
-fn is_png(path: &Path) -> bool {
-    path.extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("png"))
-}
-
 /// What `uv bake` reports.
 #[derive(Debug, Serialize)]
 pub struct BakeSummary {
@@ -240,11 +235,8 @@ fn bake(args: &BakeArgs) -> anyhow::Result<()> {
         &layout,
         Some(&foreign),
     )?;
-    if is_png(&args.out) {
-        write_map_png16(&args.out, &baked.map, args.working_scale)?;
-    } else {
-        write_map_npy(&args.out, &baked.map)?;
-    }
+    // `.npy` in mesh units, `.png` in the official working units.
+    write_map(&args.out, &baked.map, args.working_scale)?;
     let n = baked.covered.len() as f64;
     let frac = |m: &[bool]| m.iter().filter(|c| **c).count() as f64 / n;
     BakeSummary {
@@ -253,7 +245,7 @@ fn bake(args: &BakeArgs) -> anyhow::Result<()> {
         covered_fraction: frac(&baked.covered),
         filled_fraction: frac(&baked.filled),
         excluded_faces: layout.num_excluded(),
-        max_abs_offset: baked.map.data.iter().fold(0.0, |m, v| m.max(v.abs())),
+        max_abs_offset: baked.map.data().iter().fold(0.0, |m, v| m.max(v.abs())),
         seam_vertices: seams.seam_vertices,
         seam_max_difference: seams.max_difference,
         seam_vertices_outside_map: seams.outside_map,
@@ -286,7 +278,7 @@ impl Report for SampleSummary {
 
 fn read_offset_map(path: &Path, working_scale: f32) -> anyhow::Result<UvMap> {
     let map = read_map(path, working_scale)?;
-    if map.channels != 3 {
+    if map.channels() != 3 {
         bail!(
             "{}: an offset map has shape [3, H, W], found {:?}",
             path.display(),

@@ -74,14 +74,12 @@ pub fn pca_maps(
     let pca = Pca::fit(&dataset.maps, components)?;
     let mut rng = StdRng::seed_from_u64(seed);
     let hw = dataset.resolution * dataset.resolution;
-    Ok(pca
+    let maps = pca
         .sample(&mut rng, count)
         .into_iter()
-        .map(|mut m| {
-            dataset.normalization.denormalize(&mut m, hw);
-            m
-        })
-        .collect())
+        .map(|mut m| dataset.normalization.denormalize(&mut m, hw).map(|()| m))
+        .collect::<hc_gan::Result<Vec<_>>>()?;
+    Ok(maps)
 }
 
 /// `count` offset fields `[V]` sampled from the PCA of `training` per-vertex offsets

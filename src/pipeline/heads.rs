@@ -83,12 +83,7 @@ impl HeadTemplate {
             templates: Vec::new(),
         };
         for (i, m) in maps.iter().enumerate() {
-            let map = UvMap::new(
-                channels,
-                resolution,
-                resolution,
-                m.iter().map(|&v| v as f32).collect(),
-            )?;
+            let map = UvMap::from_f64(channels, resolution, resolution, m)?;
             let params = sample_params(&self.head, None, false, true, identity_seed(seed, i))?;
             let coarse = coarse_vertices(&self.head, &params, device)?;
             let scale = map_scale(&map, None, self.config.working_scale);
@@ -138,12 +133,7 @@ impl HeadTemplate {
             );
         };
         let dims = hc_optim::head::HeadModel::dims(model);
-        let map = UvMap::new(
-            channels,
-            resolution,
-            resolution,
-            map.iter().map(|&v| v as f32).collect(),
-        )?;
+        let map = UvMap::from_f64(channels, resolution, resolution, map)?;
         let seed_i = identity_seed(seed, index);
         let base = sample_params(&self.head, None, false, true, seed_i)?;
         let mut neutral = base.clone();

@@ -20,9 +20,9 @@ use hc_geom::render::{OrthoView, render_shaded_views};
 use hc_geom::spatial::MeshIndex;
 use hc_geom::subdiv::SubdivisionParams;
 use hc_geom::uv::{
-    BakeOptions, UvLayout, bake_offset_map, preview_map, read_layout_npy, read_layout_obj,
-    subdivide_with_parents, to_training_sample, transfer_layout, vertex_mask_from_uv_mask,
-    write_map_npy, write_map_png16,
+    BakeOptions, UvLayout, WORKING_UNITS, bake_offset_map, preview_map, read_layout_npy,
+    read_layout_obj, subdivide_with_parents, to_training_sample, transfer_layout,
+    vertex_mask_from_uv_mask, write_map,
 };
 use hc_optim::register::{LossRecord, Registration, RegistrationConfig, Scan, Stage};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
@@ -397,8 +397,9 @@ fn write_offset_map(
         &BakeOptions::square(r, options.map_padding),
     )?;
     let ws = options.registration.working_scale;
-    write_map_npy(dir.join("offset_map.npy"), &baked.map)?;
-    write_map_png16(dir.join("offset_map.png"), &baked.map, ws)?;
+    // The `.npy` in mesh units (FLAME metres), the PNG in the official working units.
+    write_map(dir.join("offset_map.npy"), &baked.map, ws)?;
+    write_map(dir.join("offset_map.png"), &baked.map, ws)?;
     let coverage: Vec<u16> = baked
         .covered
         .iter()
@@ -408,10 +409,9 @@ fn write_offset_map(
         dir.join("offset_map_coverage.png"),
         &Image::new(r as u32, r as u32, 1, 8, coverage)?,
     )?;
-    let mut working = baked.map.clone();
-    working.data.iter_mut().for_each(|x| *x *= ws);
+    let working = baked.map.clone().scaled(ws);
     let sample = to_training_sample(&working, options.training_size)?;
-    write_map_npy(dir.join("training_sample.npy"), &sample)?;
+    write_map(dir.join("training_sample.npy"), &sample, WORKING_UNITS)?;
     write_png(
         dir.join("offset_map_preview.png"),
         &preview_map(&baked.map)?,

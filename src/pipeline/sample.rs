@@ -17,7 +17,7 @@ use hc_geom::mesh::VertexRegions;
 use hc_geom::render::{
     OrthoView, circle_views, depth_image, hstack, render_depth, render_metallic,
 };
-use hc_geom::uv::{UvLayout, UvMap, write_map_npy};
+use hc_geom::uv::{UvLayout, UvMap, WORKING_UNITS, write_map};
 use hc_optim::detail::animate::{ParamValues, model_vertices};
 use hc_optim::detail::{DenseTemplate, DetailConfig, DetailedHead, HeadStatistics, random_params};
 use hc_optim::head::{HeadModel, ProceduralConfig, ProceduralModel};
@@ -181,7 +181,7 @@ pub fn write_previews(
 /// sample (working units, as `headcraft register` writes them) and 1 for a 3-channel
 /// offset map (FLAME metres).
 pub fn map_scale(map: &UvMap, explicit: Option<f32>, working_scale: f32) -> f32 {
-    explicit.unwrap_or(if map.channels == 6 {
+    explicit.unwrap_or(if map.channels() == 6 {
         1.0 / working_scale
     } else {
         1.0
@@ -229,7 +229,7 @@ pub fn write_sample(
     let staging = staging_dir(dest)?;
     let write = || -> anyhow::Result<Vec<PathBuf>> {
         let enc = PlyEncoding::BinaryLittleEndian;
-        write_map_npy(staging.join("map.npy"), map)?;
+        write_map(staging.join("map.npy"), map, WORKING_UNITS)?;
         let mesh = head.mesh(head.detailed.clone())?;
         write_ply(staging.join("head.ply"), &mesh, enc)?;
         write_ply(

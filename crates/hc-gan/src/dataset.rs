@@ -1,35 +1,121 @@
 //! A folder of UV maps as training data.
 //!
-//! Each file is one map: `.npy` (f32 or f64, `[C, H, W]`, or `[H, W]` for one channel) or a
-//! 16-bit PNG (grey, grey+alpha, RGB or RGBA; samples are read as `v / 65535`, the encoding
-//! registration writes with its own scale, which the per-channel normalisation absorbs).
+//! Each file is one map, read by [`hc_geom::uv::read_map`] in working units
+//! ([`WORKING_UNITS`]): `.npy` (f32 or f64, `[C, H, W]`, or `[H, W]` for one channel) as
+//! stored, or a 16-bit PNG (grey, grey+alpha, RGB or RGBA) in the official ±20 encoding,
+//! `s/65535·40 − 20`. Every command that reads maps (training, `invert`, `sample --nearest`)
+//! goes through that one reader, so they agree on units.
 //! Maps are normalised per channel, `(x − μ_c) / σ_c`; the statistics are saved beside the
 //! run (`normalization.json`) so generated maps map back to displacements.
 
 use std::path::{Path, PathBuf};
 
 use burn::tensor::{Device, Tensor};
-use ndarray::{Array2, Array3};
+use hc_geom::uv::WORKING_UNITS;
 use rand::Rng;
 use rand::rngs::StdRng;
 
 use crate::error::{GanError, Result};
 use crate::rng::tensor_from_f64;
 
-/// Per-channel statistics: `normalised = (raw − mean) / std`.
+/// Per-channel statistics of a map dataset: `normalised = (raw − mean) / std`. Valid by
+/// construction ([`Normalization::new`], [`Normalization::load`]): one finite mean and one
+/// finite positive std per channel.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Normalization {
-    pub mean: Vec<f64>,
-    pub std: Vec<f64>,
+    mean: Vec<f64>,
+    std: Vec<f64>,
 }
 
 impl Normalization {
-    /// Raw displacements from normalised maps (one map, `[C·H·W]` row-major).
-    pub fn denormalize(&self, map: &mut [f64], hw: usize) {
+    /// Statistics of `mean.len()` channels, validated: as many stds as means, at least one
+    /// channel, every mean finite, every std finite and positive.
+    pub fn new(mean: Vec<f64>, std: Vec<f64>) -> Result<Self> {
+        if mean.is_empty() {
+            return Err(GanError::Data(
+                "normalisation statistics have no channel".into(),
+            ));
+        }
+        if mean.len() != std.len() {
+            return Err(GanError::Data(format!(
+                "normalisation statistics have {} means and {} stds",
+                mean.len(),
+                std.len()
+            )));
+        }
+        if let Some(c) = mean.iter().position(|m| !m.is_finite()) {
+            return Err(GanError::Data(format!(
+                "normalisation mean of channel {c} is {}",
+                mean[c]
+            )));
+        }
+        if let Some(c) = std.iter().position(|s| !(s.is_finite() && *s > 0.0)) {
+            return Err(GanError::Data(format!(
+                "normalisation std of channel {c} is {}, must be finite and positive",
+                std[c]
+            )));
+        }
+        Ok(Normalization { mean, std })
+    }
+
+    /// The identity statistics of `channels` channels (mean 0, std 1).
+    pub fn identity(channels: usize) -> Result<Self> {
+        Normalization::new(vec![0.0; channels], vec![1.0; channels])
+    }
+
+    pub fn channels(&self) -> usize {
+        self.mean.len()
+    }
+
+    pub fn mean(&self) -> &[f64] {
+        &self.mean
+    }
+
+    pub fn std(&self) -> &[f64] {
+        &self.std
+    }
+
+    /// An error unless these statistics have exactly `channels` channels.
+    pub fn check_channels(&self, channels: usize) -> Result<()> {
+        if self.channels() == channels {
+            Ok(())
+        } else {
+            Err(GanError::Data(format!(
+                "normalisation statistics have {} channels, the maps {channels}",
+                self.channels()
+            )))
+        }
+    }
+
+    /// Raw displacements from normalised maps (one map, `[C·H·W]` row-major, `C` = the
+    /// statistics' channels). Errors when the map is not `C` planes of `hw` values.
+    pub fn denormalize(&self, map: &mut [f64], hw: usize) -> Result<()> {
+        self.check_planes(map.len(), hw)?;
         for (c, chunk) in map.chunks_mut(hw).enumerate() {
-            let (m, s) = (self.mean[c % self.mean.len()], self.std[c % self.std.len()]);
+            let (m, s) = (self.mean[c], self.std[c]);
             chunk.iter_mut().for_each(|v| *v = *v * s + m);
         }
+        Ok(())
+    }
+
+    /// Normalised maps from raw ones, the inverse of [`Normalization::denormalize`].
+    pub fn normalize(&self, map: &mut [f64], hw: usize) -> Result<()> {
+        self.check_planes(map.len(), hw)?;
+        for (c, chunk) in map.chunks_mut(hw).enumerate() {
+            let (m, s) = (self.mean[c], self.std[c]);
+            chunk.iter_mut().for_each(|v| *v = (*v - m) / s);
+        }
+        Ok(())
+    }
+
+    fn check_planes(&self, len: usize, hw: usize) -> Result<()> {
+        if hw == 0 || len != self.channels() * hw {
+            return Err(GanError::Shape(format!(
+                "a map of {len} values is not {} channels of {hw} texels",
+                self.channels()
+            )));
+        }
+        Ok(())
     }
 
     pub fn save(&self, path: &Path) -> Result<()> {
@@ -39,9 +125,21 @@ impl Normalization {
         Ok(())
     }
 
+    /// Read and validate `normalization.json` ([`Normalization::new`]); errors name the file.
     pub fn load(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|e| GanError::io(path, e))?;
-        serde_json::from_str(&text).map_err(|e| GanError::format(path, e.to_string()))
+        let raw: Normalization =
+            serde_json::from_str(&text).map_err(|e| GanError::format(path, e.to_string()))?;
+        Normalization::new(raw.mean, raw.std).map_err(|e| GanError::format(path, e.to_string()))
+    }
+
+    /// [`Normalization::load`], then [`Normalization::check_channels`]: the statistics of a
+    /// run whose generator makes `channels` channels.
+    pub fn load_for(path: &Path, channels: usize) -> Result<Self> {
+        let n = Normalization::load(path)?;
+        n.check_channels(channels)
+            .map_err(|e| GanError::format(path, e.to_string()))?;
+        Ok(n)
     }
 }
 
@@ -54,63 +152,11 @@ pub struct MapDataset {
     pub normalization: Normalization,
 }
 
-fn read_npy(path: &Path) -> Result<(usize, usize, usize, Vec<f64>)> {
-    use ndarray_npy::read_npy;
-    let as3 = |a: Array3<f64>| {
-        let (c, h, w) = a.dim();
-        (c, h, w, a.iter().copied().collect::<Vec<f64>>())
-    };
-    if let Ok(a) = read_npy::<_, Array3<f32>>(path) {
-        return Ok(as3(a.mapv(f64::from)));
-    }
-    if let Ok(a) = read_npy::<_, Array3<f64>>(path) {
-        return Ok(as3(a));
-    }
-    if let Ok(a) = read_npy::<_, Array2<f32>>(path) {
-        let (h, w) = a.dim();
-        return Ok((1, h, w, a.iter().map(|&v| f64::from(v)).collect()));
-    }
-    if let Ok(a) = read_npy::<_, Array2<f64>>(path) {
-        let (h, w) = a.dim();
-        return Ok((1, h, w, a.iter().copied().collect()));
-    }
-    Err(GanError::format(
-        path,
-        "expected a float32/float64 .npy array of shape [C, H, W] or [H, W]",
-    ))
-}
-
-fn read_png16(path: &Path) -> Result<(usize, usize, usize, Vec<f64>)> {
-    let img = image::open(path).map_err(|e| GanError::format(path, e.to_string()))?;
-    let (w, h) = (img.width() as usize, img.height() as usize);
-    let (c, data): (usize, Vec<u16>) = match img {
-        image::DynamicImage::ImageLuma16(i) => (1, i.into_raw()),
-        image::DynamicImage::ImageLumaA16(i) => (2, i.into_raw()),
-        image::DynamicImage::ImageRgb16(i) => (3, i.into_raw()),
-        image::DynamicImage::ImageRgba16(i) => (4, i.into_raw()),
-        _ => {
-            return Err(GanError::format(
-                path,
-                "expected a 16-bit PNG (grey, grey+alpha, RGB or RGBA)",
-            ));
-        }
-    };
-    // Interleaved [H, W, C] → planar [C, H, W].
-    let mut out = vec![0.0; c * h * w];
-    for (i, v) in data.iter().enumerate() {
-        let (p, ch) = (i / c, i % c);
-        out[ch * h * w + p] = f64::from(*v) / 65535.0;
-    }
-    Ok((c, h, w, out))
-}
-
-/// One map file as `(C, H, W, values)`.
+/// One map file as the dataset reads it: [`hc_geom::uv::read_map`] in working units, as
+/// `(C, H, W, values)` in f64.
 pub fn read_map(path: &Path) -> Result<(usize, usize, usize, Vec<f64>)> {
-    match path.extension().and_then(|e| e.to_str()) {
-        Some("npy") => read_npy(path),
-        Some("png") => read_png16(path),
-        _ => Err(GanError::format(path, "not a .npy or .png map")),
-    }
+    let m = hc_geom::uv::read_map(path, WORKING_UNITS)?;
+    Ok((m.channels(), m.height(), m.width(), m.to_f64()))
 }
 
 /// The map files of a folder, sorted by name.
@@ -119,7 +165,7 @@ pub fn list_maps(dir: &Path) -> Result<Vec<PathBuf>> {
         .map_err(|e| GanError::io(dir, e))?
         .flatten()
         .map(|e| e.path())
-        .filter(|p| matches!(p.extension().and_then(|e| e.to_str()), Some("npy" | "png")))
+        .filter(|p| hc_geom::uv::is_map_file(p))
         .collect();
     files.sort();
     Ok(files)
@@ -137,6 +183,12 @@ impl MapDataset {
                 "a map has {} values, expected {channels}×{resolution}×{resolution}",
                 m.len()
             )));
+        }
+        // One NaN would turn every statistic, and so every normalised map, into NaN.
+        for (i, m) in maps.iter().enumerate() {
+            if let Some(j) = m.iter().position(|v| !v.is_finite()) {
+                return Err(GanError::Data(format!("map {i}: value {j} is {}", m[j])));
+            }
         }
         let n = (maps.len() * hw) as f64;
         let mut mean = vec![0.0; channels];
@@ -160,19 +212,11 @@ impl MapDataset {
             .iter()
             .map(|v| if v.sqrt() > 1e-12 { v.sqrt() } else { 1.0 })
             .collect();
-        let normalization = Normalization { mean, std };
+        let normalization = Normalization::new(mean, std)?;
         let maps = maps
             .into_iter()
-            .map(|mut m| {
-                for c in 0..channels {
-                    let (mu, s) = (normalization.mean[c], normalization.std[c]);
-                    m[c * hw..(c + 1) * hw]
-                        .iter_mut()
-                        .for_each(|v| *v = (*v - mu) / s);
-                }
-                m
-            })
-            .collect();
+            .map(|mut m| normalization.normalize(&mut m, hw).map(|()| m))
+            .collect::<Result<Vec<_>>>()?;
         Ok(MapDataset {
             maps,
             channels,
@@ -264,4 +308,81 @@ pub fn mirror_x(
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn message<T: std::fmt::Debug>(r: Result<T>) -> String {
+        r.unwrap_err().to_string()
+    }
+
+    #[test]
+    fn statistics_are_validated_where_made_and_where_loaded() {
+        assert!(message(Normalization::new(vec![], vec![])).contains("no channel"));
+        assert!(message(Normalization::new(vec![0.0; 3], vec![1.0; 2])).contains("3 means and 2"));
+        let e = message(Normalization::new(vec![0.0, f64::NAN], vec![1.0; 2]));
+        assert!(e.contains("mean of channel 1 is NaN"), "{e}");
+        let e = message(Normalization::new(vec![0.0; 2], vec![1.0, 0.0]));
+        assert!(e.contains("std of channel 1 is 0"), "{e}");
+        let e = message(Normalization::new(vec![0.0; 2], vec![-2.0, 1.0]));
+        assert!(e.contains("std of channel 0 is -2"), "{e}");
+
+        let dir = tempfile::tempdir().unwrap();
+        let write = |name: &str, text: &str| {
+            let p = dir.path().join(name);
+            std::fs::write(&p, text).unwrap();
+            p
+        };
+        let empty = write("empty.json", r#"{"mean": [], "std": []}"#);
+        let e = message(Normalization::load(&empty));
+        assert!(e.contains("empty.json") && e.contains("no channel"), "{e}");
+        let short = write("short.json", r#"{"mean": [0.0, 1.0], "std": [1.0]}"#);
+        assert!(message(Normalization::load(&short)).contains("short.json"));
+        let zero = write("zero.json", r#"{"mean": [0.0], "std": [0.0]}"#);
+        assert!(message(Normalization::load(&zero)).contains("zero.json"));
+        let two = write("two.json", r#"{"mean": [0.0, 1.0], "std": [1.0, 2.0]}"#);
+        assert_eq!(Normalization::load(&two).unwrap().channels(), 2);
+        // A run whose generator makes 6 channels does not take 2-channel statistics.
+        let e = message(Normalization::load_for(&two, 6));
+        assert!(
+            e.contains("two.json") && e.contains("2 channels, the maps 6"),
+            "{e}"
+        );
+        // Nor is a map of another channel count denormalised by wrapping around.
+        let n = Normalization::load_for(&two, 2).unwrap();
+        let mut six = vec![0.0; 6 * 4];
+        assert!(message(n.denormalize(&mut six, 4)).contains("not 2 channels of 4"));
+        let mut two_maps = vec![0.0; 2 * 4];
+        n.denormalize(&mut two_maps, 4).unwrap();
+        assert_eq!(two_maps[4..], [1.0; 4]);
+    }
+
+    #[test]
+    fn from_raw_refuses_non_finite_maps() {
+        let good = vec![1.0; 2 * 4];
+        let mut nan = good.clone();
+        nan[5] = f64::NAN;
+        let e = message(MapDataset::from_raw(vec![good.clone(), nan], 2, 2));
+        assert!(e.contains("map 1: value 5 is NaN"), "{e}");
+        let mut inf = good.clone();
+        inf[0] = f64::NEG_INFINITY;
+        let e = message(MapDataset::from_raw(vec![inf, good.clone()], 2, 2));
+        assert!(e.contains("map 0: value 0 is -inf"), "{e}");
+        assert!(MapDataset::from_raw(vec![good.clone(), good], 2, 2).is_ok());
+    }
+
+    #[test]
+    fn load_names_the_file_with_a_non_finite_value() {
+        let dir = tempfile::tempdir().unwrap();
+        let a =
+            ndarray::ArrayD::from_shape_vec(vec![1, 2, 2], vec![0.0f32, 1.0, 2.0, 3.0]).unwrap();
+        hc_geom::io::write_npy(dir.path().join("a.npy"), &a).unwrap();
+        let b = ndarray::ArrayD::from_shape_vec(vec![1, 2, 2], vec![0.0f32, f32::NAN, 2.0, 3.0])
+            .unwrap();
+        hc_geom::io::write_npy(dir.path().join("b.npy"), &b).unwrap();
+        let e = message(MapDataset::load(dir.path()));
+        assert!(e.contains("b.npy") && e.contains("not finite"), "{e}");
+    }
 }

@@ -11,6 +11,9 @@ pub enum GanError {
     /// A tensor argument has the wrong shape.
     #[error("shape mismatch: {0}")]
     Shape(String),
+    /// Values handed in (maps, statistics) are unusable: non-finite, wrong length, zero scale.
+    #[error("invalid data: {0}")]
+    Data(String),
     /// A file could not be read or written.
     #[error("{}: {source}", path.display())]
     Io {

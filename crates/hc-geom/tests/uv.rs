@@ -156,8 +156,8 @@ fn constant_field_bakes_and_samples_to_the_constant_everywhere_it_is_padded() {
     .unwrap();
     for (i, f) in baked.filled.iter().enumerate() {
         if *f {
-            assert!((baked.map.data[i] - 0.5).abs() < 1e-5);
-            assert!((baked.map.data[64 * 64 + i] + 2.0).abs() < 1e-5);
+            assert!((baked.map.data()[i] - 0.5).abs() < 1e-5);
+            assert!((baked.map.data()[64 * 64 + i] + 2.0).abs() < 1e-5);
         }
     }
     let back = sample_vertex_values(&baked.map, nv, m.faces(), &layout).unwrap();
@@ -333,13 +333,15 @@ fn map_files_round_trip() {
     let baked = bake_offset_map(&m, &scaled, &layout, &BakeOptions::square(32, 2)).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let npy = dir.path().join("map.npy");
-    write_map_npy(&npy, &baked.map).unwrap();
-    assert_eq!(read_map_npy(&npy).unwrap(), baked.map);
+    // `.npy` keeps the values whatever the units.
+    write_map(&npy, &baked.map, 120.0).unwrap();
+    assert_eq!(read_map(&npy, 120.0).unwrap(), baked.map);
+    assert_eq!(read_map(&npy, WORKING_UNITS).unwrap(), baked.map);
     let png = dir.path().join("map.png");
-    write_map_png16(&png, &baked.map, 120.0).unwrap();
+    write_map(&png, &baked.map, 120.0).unwrap();
     let back = read_map(&png, 120.0).unwrap();
     let step = 40.0 / 65535.0 / 120.0;
-    for (a, b) in back.data.iter().zip(&baked.map.data) {
+    for (a, b) in back.data().iter().zip(baked.map.data()) {
         assert!((a - b).abs() <= step, "{a} vs {b}");
     }
     // The 6-channel training layout and back.
@@ -348,7 +350,91 @@ fn map_files_round_trip() {
     assert_eq!(join_halves(&six).unwrap(), baked.map);
     let bad = dir.path().join("bad.npy");
     std::fs::write(&bad, b"not an npy").unwrap();
-    assert!(read_map_npy(&bad).is_err());
+    assert!(read_map(&bad, WORKING_UNITS).is_err());
+}
+
+/// The one PNG map encoding: sample `s` is `s/65535·40 − 20` working units, for every
+/// channel count a PNG holds; `.npy` float64 and `[H, W]` arrays read too; non-finite values
+/// only through `read_map_with_holes`; errors name the file.
+#[test]
+fn map_reader_pins_the_official_png_encoding() {
+    let dir = tempfile::tempdir().unwrap();
+    let samples = [0u16, 1, 16384, 32768, 49151, 65535];
+    for c in 1..=4u8 {
+        let data: Vec<u16> = (0..6 * c as usize).map(|i| samples[i % 6]).collect();
+        let png = dir.path().join(format!("c{c}.png"));
+        hc_geom::io::write_png(
+            &png,
+            &hc_geom::io::Image::new(6, 1, c, 16, data.clone()).unwrap(),
+        )
+        .unwrap();
+        let m = read_map(&png, WORKING_UNITS).unwrap();
+        assert_eq!(m.shape(), [c as usize, 1, 6]);
+        for (i, &s) in data.iter().enumerate() {
+            let (x, k) = (i / c as usize, i % c as usize);
+            let want = f64::from(s) / 65535.0 * 40.0 - 20.0;
+            assert!(
+                (f64::from(m.at(k, 0, x)) - want).abs() < 1e-5,
+                "{s}: {}",
+                m.at(k, 0, x)
+            );
+        }
+        assert_eq!(m.at(0, 0, 0), -20.0);
+        // In metres (120 working units each) the same file reads 120 times smaller.
+        let metres = read_map(&png, 120.0).unwrap();
+        for x in 0..6 {
+            let want = (f64::from(data[x * c as usize]) / 65535.0 * 40.0 - 20.0) / 120.0;
+            assert!((f64::from(metres.at(0, 0, x)) - want).abs() < 1e-7, "{x}");
+        }
+        // And writes back to the very same samples.
+        let again = dir.path().join(format!("again{c}.png"));
+        write_map(&again, &m, WORKING_UNITS).unwrap();
+        assert_eq!(hc_geom::io::read_png(&again).unwrap().data, data);
+    }
+    // An 8-bit PNG is not a map.
+    let eight = dir.path().join("eight.png");
+    hc_geom::io::write_png(
+        &eight,
+        &hc_geom::io::Image::new(2, 1, 1, 8, vec![0, 255]).unwrap(),
+    )
+    .unwrap();
+    assert!(
+        read_map(&eight, WORKING_UNITS)
+            .unwrap_err()
+            .to_string()
+            .contains("eight.png")
+    );
+
+    // float64 `[H, W]` reads as one channel.
+    let f64_path = dir.path().join("grey.npy");
+    let a =
+        ndarray::ArrayD::from_shape_vec(vec![2, 3], vec![0.5f64, 1.0, 1.5, 2.0, 2.5, 3.0]).unwrap();
+    hc_geom::io::write_npy(&f64_path, &a).unwrap();
+    let m = read_map(&f64_path, WORKING_UNITS).unwrap();
+    assert_eq!((m.shape(), m.at(0, 1, 2)), ([1, 2, 3], 3.0));
+
+    // NaN: refused by read_map (naming the file), kept by read_map_with_holes.
+    let holes = dir.path().join("holes.npy");
+    let a = ndarray::ArrayD::from_shape_vec(vec![1, 1, 2], vec![1.0f32, f32::NAN]).unwrap();
+    hc_geom::io::write_npy(&holes, &a).unwrap();
+    let e = read_map(&holes, WORKING_UNITS).unwrap_err().to_string();
+    assert!(e.contains("holes.npy") && e.contains("value 1"), "{e}");
+    assert!(
+        read_map_with_holes(&holes, WORKING_UNITS)
+            .unwrap()
+            .at(0, 0, 1)
+            .is_nan()
+    );
+    let m = UvMap::new(1, 1, 2, vec![1.0, f32::NAN]).unwrap();
+    assert!(write_map(dir.path().join("nan.png"), &m, WORKING_UNITS).is_err());
+
+    // Unknown extensions and bad units are refused.
+    let e = read_map(dir.path().join("m.tif"), WORKING_UNITS)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("m.tif"), "{e}");
+    assert!(read_map(dir.path().join("c1.png"), 0.0).is_err());
+    assert!(write_map(dir.path().join("m.txt"), &m, WORKING_UNITS).is_err());
 }
 
 #[test]

@@ -84,7 +84,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .map(|m| {
             m.iter()
                 .enumerate()
-                .map(|(i, v)| (v - nz.mean[i / hw]) / nz.std[i / hw])
+                .map(|(i, v)| (v - nz.mean()[i / hw]) / nz.std()[i / hw])
                 .collect()
         })
         .collect();

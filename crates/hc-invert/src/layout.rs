@@ -8,18 +8,20 @@ use hc_gan::rng::tensor_from_f64;
 
 use crate::error::{Result, invalid};
 
-/// `x · σ_c + μ_c` per channel (channel `c` uses entry `c mod len`, as
-/// [`Normalization::denormalize`] does). `x`: `[B, C, H, W]` → same.
+/// `x · σ_c + μ_c` per channel, as [`Normalization::denormalize`] does. `x`:
+/// `[B, C, H, W]` → same; errors unless the statistics have `C` channels.
 pub fn denormalize(x: Tensor<4>, norm: &Normalization) -> Result<Tensor<4>> {
     let [_, c, _, _] = x.dims();
-    if norm.mean.is_empty() || norm.mean.len() != norm.std.len() {
-        return invalid("normalisation: mean and std must be non-empty and of equal length");
+    if norm.channels() != c {
+        return invalid(format!(
+            "normalisation statistics have {} channels, the maps {c}",
+            norm.channels()
+        ));
     }
     let dev = x.device();
-    let pick = |v: &[f64]| (0..c).map(|k| v[k % v.len()]).collect::<Vec<f64>>();
     let dtype = x.dtype();
-    let s = tensor_from_f64(pick(&norm.std), [1, c, 1, 1], &dev).cast(dtype);
-    let m = tensor_from_f64(pick(&norm.mean), [1, c, 1, 1], &dev).cast(dtype);
+    let s = tensor_from_f64(norm.std().to_vec(), [1, c, 1, 1], &dev).cast(dtype);
+    let m = tensor_from_f64(norm.mean().to_vec(), [1, c, 1, 1], &dev).cast(dtype);
     Ok(x * s + m)
 }
 

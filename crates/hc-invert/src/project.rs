@@ -11,7 +11,7 @@
 
 use burn::module::Module;
 use burn::optim::{Adam, AdamConfig, AdamState, Optimizer};
-use burn::tensor::{Device, Tensor};
+use burn::tensor::{Device, Tensor, TensorData};
 use hc_gan::Generator;
 use hc_gan::rng::{normal_tensor, tensor_from_f64, to_f64_vec};
 use hc_gan::synthesis::SynthesisNetwork;
@@ -141,7 +141,10 @@ pub struct MapTarget {
 }
 
 impl MapTarget {
-    /// Validate shapes and count the observed values. `mask: None` = all observed.
+    /// Validate shapes and values and count the observed values. `mask: None` = all
+    /// observed. Mask values are weights: finite and `≥ 0` (a NaN weight would pass any
+    /// `≤ 0` test and poison the sum). Target values must be finite where observed; where
+    /// unobserved they are ignored (set to 0, since `NaN · 0` is NaN).
     pub fn new(target: Tensor<4>, mask: Option<Tensor<4>>) -> Result<Self> {
         let [b, c, h, w] = target.dims();
         if b != 1 {
@@ -160,11 +163,37 @@ impl MapTarget {
             None => Tensor::ones([1, 1, h, w], (&target.device(), target.dtype())),
         };
         let mc = mask.dims()[1];
-        let sum: f64 = to_f64_vec(mask.clone())?.iter().sum();
+        let weights = to_f64_vec(mask.clone())?;
+        if let Some(i) = weights.iter().position(|m| !(m.is_finite() && *m >= 0.0)) {
+            return invalid(format!(
+                "mask value {i} is {}; mask weights must be finite and ≥ 0",
+                weights[i]
+            ));
+        }
+        let sum: f64 = weights.iter().sum();
         let observed = sum * (c / mc) as f64;
         if observed <= 0.0 {
             return invalid("the mask observes no texel");
         }
+        let hw = h * w;
+        let weight = |i: usize| weights[if mc == 1 { i % hw } else { i }];
+        let mut values = to_f64_vec(target.clone())?;
+        if let Some(i) = (0..values.len()).find(|&i| !values[i].is_finite() && weight(i) > 0.0) {
+            return invalid(format!(
+                "target value {i} is {} where the mask observes it",
+                values[i]
+            ));
+        }
+        let target = if values.iter().any(|v| !v.is_finite()) {
+            values
+                .iter_mut()
+                .filter(|v| !v.is_finite())
+                .for_each(|v| *v = 0.0);
+            let (device, dtype) = (target.device(), target.dtype());
+            Tensor::from_data(TensorData::new(values, [1, c, h, w]), (&device, dtype))
+        } else {
+            target
+        };
         Ok(MapTarget {
             target,
             mask,

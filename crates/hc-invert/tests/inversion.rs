@@ -10,7 +10,7 @@
 //! maps from known latents, and cheaper.
 
 use burn::module::Module;
-use burn::tensor::Device;
+use burn::tensor::{Device, Tensor};
 use glam::Vec3;
 use hc_gan::dataset::{MapDataset, Normalization};
 use hc_gan::metrics::{RandomFeatures, map_median_bandwidth, map_mmd2};
@@ -19,8 +19,8 @@ use hc_gan::{Generator, GeneratorConfig, NoiseMode, checkpoint};
 use hc_invert::project::latent_to_ws;
 use hc_invert::synthesis::{const_noise_maps, synthesize};
 use hc_invert::{
-    LatentSpace, MapLayout, MapTarget, PointTerm, PointsConfig, PointsInverter, ProjectConfig,
-    Schedule, UvTemplate, blend_regions, invert_points, project,
+    LatentSpace, MapLayout, MapLoss, MapTarget, PointTerm, PointsConfig, PointsInverter,
+    ProjectConfig, Schedule, UvTemplate, blend_regions, invert_points, project,
 };
 use hc_optim::head::procedural::{ProceduralConfig, ProceduralHead};
 use rand::rngs::StdRng;
@@ -151,7 +151,7 @@ fn inversion_recovers_generated_maps_from_all_and_from_30_percent_of_texels() {
     // (serde_json's float parsing may differ from the written value in the last ulp.)
     let close = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-12);
     assert!(
-        close(&nz.mean, &data.normalization.mean) && close(&nz.std, &data.normalization.std),
+        close(nz.mean(), data.normalization.mean()) && close(nz.std(), data.normalization.std()),
         "the fixture's normalization.json is not that of the blobs"
     );
     let held_out: Vec<Vec<f64>> = fixture::blobs(256, 2)
@@ -159,7 +159,7 @@ fn inversion_recovers_generated_maps_from_all_and_from_30_percent_of_texels() {
         .map(|m| {
             m.iter()
                 .enumerate()
-                .map(|(i, v)| (v - nz.mean[i / (res * res)]) / nz.std[i / (res * res)])
+                .map(|(i, v)| (v - nz.mean()[i / (res * res)]) / nz.std()[i / (res * res)])
                 .collect()
         })
         .collect();
@@ -301,11 +301,52 @@ fn bad_targets_are_typed_errors() {
     assert!(MapTarget::new(t.clone(), Some(m)).is_err());
     let m = tensor_from_f64(vec![0.0; 64], [1, 1, 8, 8], &d);
     assert!(
-        MapTarget::new(t, Some(m))
+        MapTarget::new(t.clone(), Some(m))
             .unwrap_err()
             .to_string()
             .contains("observes no texel")
     );
+}
+
+/// A NaN or negative mask weight, or a non-finite target value where observed, is refused
+/// with a message naming the value; a NaN where unobserved is ignored and the loss stays
+/// finite.
+#[test]
+fn map_target_refuses_non_finite_values_where_observed() {
+    let d = device();
+    let t = tensor_from_f64(vec![0.5; 3 * 64], [1, 3, 8, 8], &d);
+    let err = |t: Tensor<4>, m: Option<Tensor<4>>| MapTarget::new(t, m).unwrap_err().to_string();
+    let mut nan_mask = vec![1.0; 64];
+    nan_mask[5] = f64::NAN;
+    let e = err(t.clone(), Some(tensor_from_f64(nan_mask, [1, 1, 8, 8], &d)));
+    assert!(e.contains("mask value 5 is NaN"), "{e}");
+    let mut negative = vec![1.0; 64];
+    negative[7] = -1.0;
+    let e = err(t.clone(), Some(tensor_from_f64(negative, [1, 1, 8, 8], &d)));
+    assert!(e.contains("mask value 7 is -1"), "{e}");
+
+    // Texel 9 of channel 1 is NaN, texel 10 of channel 2 infinite.
+    let mut values = vec![0.5; 3 * 64];
+    values[64 + 9] = f64::NAN;
+    values[128 + 10] = f64::INFINITY;
+    let holes = tensor_from_f64(values, [1, 3, 8, 8], &d);
+    let e = err(holes.clone(), None);
+    assert!(e.contains("target value 73 is NaN"), "{e}");
+    let mut mask = vec![1.0; 64];
+    mask[9] = 0.0;
+    let e = err(
+        holes.clone(),
+        Some(tensor_from_f64(mask.clone(), [1, 1, 8, 8], &d)),
+    );
+    assert!(e.contains("target value 138 is inf"), "{e}");
+    mask[10] = 0.0;
+    let target = MapTarget::new(holes, Some(tensor_from_f64(mask, [1, 1, 8, 8], &d))).unwrap();
+    let loss = target.distance(
+        tensor_from_f64(vec![1.5; 3 * 64], [1, 3, 8, 8], &d),
+        MapLoss::L1,
+    );
+    let loss = to_f64_vec(loss).unwrap()[0];
+    assert!((loss - 1.0).abs() < 1e-6, "{loss}");
 }
 
 /// The 3D route on the coarse procedural head (1,094 vertices, its custom UV layout) and a
@@ -319,10 +360,7 @@ fn points_inversion_lowers_the_observed_distance_and_completes_the_head() {
     let mesh = head.template.mesh.map_positions(|p| p * 120.0).unwrap();
     let template = UvTemplate::from_mesh(&mesh, &d).unwrap();
     let g = generator(8, 6, 21, &d);
-    let norm = Normalization {
-        mean: vec![0.0; 6],
-        std: vec![0.5; 6],
-    };
+    let norm = Normalization::new(vec![0.0; 6], vec![0.5; 6]).unwrap();
     let layout = MapLayout::Halves;
     let z = normal_tensor(&mut StdRng::seed_from_u64(77), [1, 16], &d);
     let w = g.mapping.forward(z).reshape([1, 1, 16]);
@@ -389,10 +427,7 @@ fn points_inversion_optimises_the_noise_maps_and_keeps_them_normalised() {
             l.noise_strength = l.noise_strength.clone().map(|t| t.ones_like() * 0.2);
         }
     }
-    let norm = Normalization {
-        mean: vec![0.0; 6],
-        std: vec![0.5; 6],
-    };
+    let norm = Normalization::new(vec![0.0; 6], vec![0.5; 6]).unwrap();
     let layout = MapLayout::Halves;
     let z = normal_tensor(&mut StdRng::seed_from_u64(77), [1, 16], &d);
     let w = g.mapping.forward(z).reshape([1, 1, 16]);

@@ -168,22 +168,19 @@ pub fn generate(
     device: &Device,
 ) -> Result<(Vec<Vec<f64>>, usize, usize)> {
     let (g, config) = checkpoint::load_generator(run_dir, device)?;
-    let norm = Normalization::load(&normalization_path(run_dir))?;
-    let maps = sample(&g, count, psi, seed, device);
     let (c, r) = (config.generator.channels, config.generator.resolution);
+    let norm = Normalization::load_for(&normalization_path(run_dir), c)?;
+    let maps = sample(&g, count, psi, seed, device);
     let flat = to_f64_vec(maps)?;
     let per = c * r * r;
-    Ok((
-        flat.chunks(per)
-            .map(|m| {
-                let mut m = m.to_vec();
-                norm.denormalize(&mut m, r * r);
-                m
-            })
-            .collect(),
-        c,
-        r,
-    ))
+    let maps = flat
+        .chunks(per)
+        .map(|m| {
+            let mut m = m.to_vec();
+            norm.denormalize(&mut m, r * r).map(|()| m)
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Ok((maps, c, r))
 }
 
 /// Write generated maps as `.npy` files `[C, R, R]` (f32) with one PNG preview each

@@ -81,7 +81,7 @@ pub fn interpolate_coverage(
             })
             .sum()
     };
-    map.data
+    map.data_mut()
         .par_chunks_mut(n)
         .enumerate()
         .for_each(|(c, plane)| {
@@ -159,7 +159,7 @@ impl Baked {
     /// folds over itself, as each eyeball's front and back do). Such vertices cannot get
     /// their own values back from the map.
     pub fn vertices_reading_foreign_texels(&self, num_vertices: usize) -> Vec<bool> {
-        let (w, h) = (self.map.width, self.map.height);
+        let (w, h) = (self.map.width(), self.map.height());
         let mut out = vec![false; num_vertices];
         for (copy, (&uv, &v)) in self
             .mesh
@@ -230,7 +230,7 @@ pub fn sample_vertex_values(
     layout: &UvLayout,
 ) -> Result<Vec<f32>> {
     let uvs = vertex_corner_uvs(num_vertices, faces, layout, SEAM_TOLERANCE)?;
-    let c = map.channels;
+    let c = map.channels();
     let mut out = vec![0.0f32; num_vertices * c];
     out.par_chunks_mut(c)
         .zip(&uvs)
@@ -280,7 +280,7 @@ pub fn seam_report(
             s.len()
         )));
     }
-    let c = map.channels;
+    let c = map.channels();
     let inside = |l: &[Vec2]| {
         l.iter()
             .all(|uv| (0.0..=1.0).contains(&uv.x) && (0.0..=1.0).contains(&uv.y))

@@ -11,14 +11,21 @@ use crate::io::{Image, read_npy_f32, read_png, write_npy, write_png};
 /// The official 16-bit encoding covers `[−PNG_RANGE, PNG_RANGE]` working units.
 pub const PNG_RANGE: f32 = 20.0;
 
-/// A `[C, H, W]` map, row-major (channel, then row from the top, then column).
+/// `units_per_value` of maps whose values already are working units (training samples, the
+/// GAN's data and everything it generates): a PNG sample `s` reads as `s/65535·40 − 20`.
+pub const WORKING_UNITS: f32 = 1.0;
+
+/// A `[C, H, W]` map, row-major (channel, then row from the top, then column). The shape is
+/// validated once, by [`UvMap::new`]; the fields are private so that it stays so. Values
+/// may be non-finite (a target map marks unobserved texels that way); readers that need
+/// finite values check them ([`read_map`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct UvMap {
-    pub channels: usize,
-    pub height: usize,
-    pub width: usize,
+    channels: usize,
+    height: usize,
+    width: usize,
     /// `[C·H·W]` values.
-    pub data: Vec<f32>,
+    data: Vec<f32>,
 }
 
 impl UvMap {
@@ -44,6 +51,16 @@ impl UvMap {
         })
     }
 
+    /// A map from f64 values (the GAN's host-side precision), validated like [`UvMap::new`].
+    pub fn from_f64(channels: usize, height: usize, width: usize, data: &[f64]) -> Result<UvMap> {
+        UvMap::new(
+            channels,
+            height,
+            width,
+            data.iter().map(|&v| v as f32).collect(),
+        )
+    }
+
     /// A map of zeros.
     pub fn zeros(channels: usize, height: usize, width: usize) -> Result<UvMap> {
         UvMap::new(
@@ -54,9 +71,47 @@ impl UvMap {
         )
     }
 
+    pub fn channels(&self) -> usize {
+        self.channels
+    }
+
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
     /// `[C, H, W]`.
     pub fn shape(&self) -> [usize; 3] {
         [self.channels, self.height, self.width]
+    }
+
+    /// `[C·H·W]` values, row-major.
+    pub fn data(&self) -> &[f32] {
+        &self.data
+    }
+
+    /// The values, mutable in place (the shape cannot change through a slice).
+    pub fn data_mut(&mut self) -> &mut [f32] {
+        &mut self.data
+    }
+
+    /// The values, giving up the map.
+    pub fn into_data(self) -> Vec<f32> {
+        self.data
+    }
+
+    /// The values as f64, row-major.
+    pub fn to_f64(&self) -> Vec<f64> {
+        self.data.iter().map(|&v| f64::from(v)).collect()
+    }
+
+    /// Every value multiplied by `factor` (a change of units).
+    pub fn scaled(mut self, factor: f32) -> UvMap {
+        self.data.iter_mut().for_each(|v| *v *= factor);
+        self
     }
 
     /// Value at channel `c`, row `y`, column `x` (panics out of range, like slice indexing).
@@ -69,11 +124,21 @@ impl UvMap {
         let n = self.height * self.width;
         &self.data[c * n..(c + 1) * n]
     }
+
+    /// `[H·W]` plane of channel `c`, mutable.
+    pub fn plane_mut(&mut self, c: usize) -> &mut [f32] {
+        let n = self.height * self.width;
+        &mut self.data[c * n..(c + 1) * n]
+    }
+
+    /// The index of the first non-finite value, if any.
+    pub fn first_non_finite(&self) -> Option<usize> {
+        self.data.iter().position(|v| !v.is_finite())
+    }
 }
 
-/// Read a map from a float `.npy` of shape `[C, H, W]` (or `[H, W]`, one channel).
-pub fn read_map_npy(path: impl AsRef<Path>) -> Result<UvMap> {
-    let path = path.as_ref();
+/// A float32 or float64 `.npy` of shape `[C, H, W]` (or `[H, W]`, one channel).
+fn read_map_npy(path: &Path) -> Result<UvMap> {
     let a = read_npy_f32(path)?;
     let s = a.shape().to_vec();
     let (c, h, w) = match s.as_slice() {
@@ -82,32 +147,28 @@ pub fn read_map_npy(path: impl AsRef<Path>) -> Result<UvMap> {
         _ => {
             return Err(GeomError::format(
                 path,
-                format!("a UV map must have shape [C, H, W], found {s:?}"),
+                format!("a UV map must have shape [C, H, W] or [H, W], found {s:?}"),
             ));
         }
     };
-    let data: Vec<f32> = a.iter().copied().collect();
-    if let Some(i) = data.iter().position(|v| !v.is_finite()) {
-        return Err(GeomError::format(path, format!("value {i} is not finite")));
-    }
-    UvMap::new(c, h, w, data).map_err(|e| e.in_file(path))
-}
-
-/// Write a map as float32 `.npy` `[C, H, W]`. Atomic.
-pub fn write_map_npy(path: impl AsRef<Path>, map: &UvMap) -> Result<()> {
-    let a = ArrayD::from_shape_vec(IxDyn(&map.shape()), map.data.clone())
-        .map_err(|e| GeomError::InvalidArgument(format!("map shape: {e}")))?;
-    write_npy(path, &a)
+    UvMap::new(c, h, w, a.iter().copied().collect()).map_err(|e| e.in_file(path))
 }
 
 /// The official 16-bit encoding of a map with 1–4 channels: `x · units_per_value` working
 /// units, clipped to `±PNG_RANGE`, stored as `round((x + 20)/40 · 65535)`. For FLAME metres
-/// `units_per_value` is 120 (the working scale).
+/// `units_per_value` is 120 (the working scale); for maps in working units it is
+/// [`WORKING_UNITS`].
 pub fn encode_png16(map: &UvMap, units_per_value: f32) -> Result<Image> {
+    check_units(units_per_value)?;
     if !(1..=4).contains(&map.channels) {
         return Err(GeomError::InvalidArgument(format!(
             "a PNG holds 1 to 4 channels, the map has {} (split it first)",
             map.channels
+        )));
+    }
+    if let Some(i) = map.first_non_finite() {
+        return Err(GeomError::InvalidArgument(format!(
+            "value {i} of the map is not finite; the 16-bit encoding has no hole value"
         )));
     }
     let n = map.height * map.width;
@@ -131,6 +192,7 @@ pub fn encode_png16(map: &UvMap, units_per_value: f32) -> Result<Image> {
 /// Inverse of [`encode_png16`]: `(s / 65535 · 40 − 20) / units_per_value`. 8-bit images
 /// are refused (the encoding needs 16 bits).
 pub fn decode_png16(image: &Image, units_per_value: f32) -> Result<UvMap> {
+    check_units(units_per_value)?;
     if image.bit_depth != 16 {
         return Err(GeomError::InvalidArgument(format!(
             "a {}-bit PNG; maps are stored as 16-bit PNGs",
@@ -145,43 +207,91 @@ pub fn decode_png16(image: &Image, units_per_value: f32) -> Result<UvMap> {
     let mut data = vec![0.0f32; c * h * w];
     for (i, px) in image.data.chunks_exact(c).enumerate() {
         for (k, &s) in px.iter().enumerate() {
-            data[k * h * w + i] =
-                (s as f32 / 65535.0 * 2.0 * PNG_RANGE - PNG_RANGE) / units_per_value;
+            // In f64: `s/65535·40` in f32 is off by up to ~2e-6 working units.
+            let working =
+                f64::from(s) / 65535.0 * 2.0 * f64::from(PNG_RANGE) - f64::from(PNG_RANGE);
+            data[k * h * w + i] = (working / f64::from(units_per_value)) as f32;
         }
     }
     UvMap::new(c, h, w, data)
 }
 
-/// Write a map as a 16-bit PNG with [`encode_png16`]. Atomic.
-pub fn write_map_png16(path: impl AsRef<Path>, map: &UvMap, units_per_value: f32) -> Result<()> {
-    let path = path.as_ref();
-    write_png(
-        path,
-        &encode_png16(map, units_per_value).map_err(|e| e.in_file(path))?,
-    )
+fn check_units(units_per_value: f32) -> Result<()> {
+    if units_per_value.is_finite() && units_per_value > 0.0 {
+        Ok(())
+    } else {
+        Err(GeomError::InvalidArgument(format!(
+            "working units per map value must be positive, got {units_per_value}"
+        )))
+    }
 }
 
-/// Read a 16-bit PNG map with [`decode_png16`].
-pub fn read_map_png16(path: impl AsRef<Path>, units_per_value: f32) -> Result<UvMap> {
-    let path = path.as_ref();
-    decode_png16(&read_png(path)?, units_per_value).map_err(|e| e.in_file(path))
+enum MapFile {
+    Npy,
+    Png,
 }
 
-/// Read a map by extension: `.npy` (float, values as stored) or `.png` (16-bit, decoded
-/// with `units_per_value`).
-pub fn read_map(path: impl AsRef<Path>, units_per_value: f32) -> Result<UvMap> {
-    let path = path.as_ref();
+fn map_file(path: &Path) -> Result<MapFile> {
     match path
         .extension()
         .map(|e| e.to_string_lossy().to_ascii_lowercase())
         .as_deref()
     {
-        Some("npy") => read_map_npy(path),
-        Some("png") => read_map_png16(path, units_per_value),
+        Some("npy") => Ok(MapFile::Npy),
+        Some("png") => Ok(MapFile::Png),
         _ => Err(GeomError::format(
             path,
             "unknown map extension; expected .npy or .png",
         )),
+    }
+}
+
+/// Whether `path` names a map file [`read_map`] reads (`.npy` or `.png`, any case).
+pub fn is_map_file(path: impl AsRef<Path>) -> bool {
+    map_file(path.as_ref()).is_ok()
+}
+
+/// Read a map by extension, in one set of units for both formats: `.npy` (float32/64
+/// `[C, H, W]` or `[H, W]`) holds the values as they are; `.png` holds the official 16-bit
+/// encoding of working units, decoded to `working / units_per_value` ([`decode_png16`]).
+/// [`WORKING_UNITS`] for maps in working units, the working scale (120) for FLAME metres.
+/// Non-finite values are refused, naming the file; see [`read_map_with_holes`].
+pub fn read_map(path: impl AsRef<Path>, units_per_value: f32) -> Result<UvMap> {
+    let path = path.as_ref();
+    let map = read_map_with_holes(path, units_per_value)?;
+    if let Some(i) = map.first_non_finite() {
+        return Err(GeomError::format(path, format!("value {i} is not finite")));
+    }
+    Ok(map)
+}
+
+/// [`read_map`] that keeps non-finite `.npy` values: a target map marks its unobserved
+/// texels with NaN.
+pub fn read_map_with_holes(path: impl AsRef<Path>, units_per_value: f32) -> Result<UvMap> {
+    let path = path.as_ref();
+    match map_file(path)? {
+        MapFile::Npy => read_map_npy(path),
+        MapFile::Png => {
+            decode_png16(&read_png(path)?, units_per_value).map_err(|e| e.in_file(path))
+        }
+    }
+}
+
+/// Write a map by extension, the inverse of [`read_map`]: `.npy` float32 `[C, H, W]` as the
+/// values are; `.png` the official 16-bit encoding of `value · units_per_value` working
+/// units (1–4 channels, clipped to ±20). Atomic.
+pub fn write_map(path: impl AsRef<Path>, map: &UvMap, units_per_value: f32) -> Result<()> {
+    let path = path.as_ref();
+    match map_file(path)? {
+        MapFile::Npy => {
+            let a = ArrayD::from_shape_vec(IxDyn(&map.shape()), map.data.clone())
+                .map_err(|e| GeomError::InvalidArgument(format!("map shape: {e}")))?;
+            write_npy(path, &a)
+        }
+        MapFile::Png => write_png(
+            path,
+            &encode_png16(map, units_per_value).map_err(|e| e.in_file(path))?,
+        ),
     }
 }
 
@@ -327,7 +437,7 @@ mod tests {
         assert_eq!(from_training_sample(&t, 16).unwrap().shape(), [3, 16, 16]);
         // A constant map survives bilinear up-sampling exactly.
         let k = UvMap::new(1, 3, 5, vec![2.5; 15]).unwrap();
-        assert!(resize(&k, 7, 11).unwrap().data.iter().all(|&v| v == 2.5));
+        assert!(resize(&k, 7, 11).unwrap().data().iter().all(|&v| v == 2.5));
     }
 
     #[test]

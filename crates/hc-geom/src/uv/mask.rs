@@ -25,7 +25,7 @@ pub fn rasterise_vertex_mask(
     let baked = bake_vertex_values(num_vertices, faces, layout, &values, 1, options)?;
     Ok(baked
         .map
-        .data
+        .data()
         .iter()
         .zip(&baked.filled)
         .map(|(&v, &f)| f && v >= 0.5)

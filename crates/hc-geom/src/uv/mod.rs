@@ -35,9 +35,9 @@ pub use layout::{
     uv_islands, vertex_corner_uvs, vertex_uvs,
 };
 pub use map::{
-    PNG_RANGE, UvMap, decode_png16, encode_png16, from_training_sample, join_halves, read_map,
-    read_map_npy, read_map_png16, resize, split_halves, to_training_sample, write_map_npy,
-    write_map_png16,
+    PNG_RANGE, UvMap, WORKING_UNITS, decode_png16, encode_png16, from_training_sample, is_map_file,
+    join_halves, read_map, read_map_with_holes, resize, split_halves, to_training_sample,
+    write_map,
 };
 pub use mask::{rasterise_vertex_mask, vertex_mask_from_uv_mask};
 pub use pad::pad_islands;

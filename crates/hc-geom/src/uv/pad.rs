@@ -14,7 +14,7 @@ use crate::error::{GeomError, Result};
 /// distance-transform sweeps). Deterministic. Returns `[H·W]` the covered texel whose value
 /// each texel now holds (itself where covered, `u32::MAX` where still empty).
 pub fn pad_islands(map: &mut UvMap, covered: &[bool], rings: u32) -> Result<Vec<u32>> {
-    let (h, w) = (map.height, map.width);
+    let (h, w) = (map.height(), map.width());
     if covered.len() != h * w {
         return Err(GeomError::ShapeMismatch(format!(
             "coverage mask has {} texels, the map {}x{}",
@@ -74,8 +74,8 @@ pub fn pad_islands(map: &mut UvMap, covered: &[bool], rings: u32) -> Result<Vec<
         }
     }
     let n = h * w;
-    for c in 0..map.channels {
-        let plane = &mut map.data[c * n..(c + 1) * n];
+    for c in 0..map.channels() {
+        let plane = &mut map.data_mut()[c * n..(c + 1) * n];
         let copy = plane.to_vec();
         plane.par_iter_mut().enumerate().for_each(|(i, v)| {
             let s = source[i];
@@ -95,18 +95,18 @@ mod tests {
     fn islands_grow_by_the_ring_count_from_their_nearest_texel() {
         // 1×9 strip: texel 2 = 1.0 and texel 6 = 5.0 covered.
         let mut m = UvMap::new(1, 1, 9, vec![0.0; 9]).unwrap();
-        m.data[2] = 1.0;
-        m.data[6] = 5.0;
+        m.data_mut()[2] = 1.0;
+        m.data_mut()[6] = 5.0;
         let mut covered = vec![false; 9];
         covered[2] = true;
         covered[6] = true;
         let source = pad_islands(&mut m, &covered, 1).unwrap();
-        assert_eq!(m.data, vec![0.0, 1.0, 1.0, 1.0, 0.0, 5.0, 5.0, 5.0, 0.0]);
+        assert_eq!(m.data(), vec![0.0, 1.0, 1.0, 1.0, 0.0, 5.0, 5.0, 5.0, 0.0]);
         let none = u32::MAX;
         assert_eq!(source, vec![none, 2, 2, 2, none, 6, 6, 6, none]);
         let source = pad_islands(&mut m, &covered, 5).unwrap();
         // Texel 4 is equidistant: the lower source index (2) wins.
-        assert_eq!(m.data, vec![1.0, 1.0, 1.0, 1.0, 1.0, 5.0, 5.0, 5.0, 5.0]);
+        assert_eq!(m.data(), vec![1.0, 1.0, 1.0, 1.0, 1.0, 5.0, 5.0, 5.0, 5.0]);
         assert_eq!(source, vec![2, 2, 2, 2, 2, 6, 6, 6, 6]);
         assert!(pad_islands(&mut m, &covered[..3], 1).is_err());
     }

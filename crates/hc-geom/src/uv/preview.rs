@@ -13,13 +13,13 @@ use crate::io::Image;
 /// with `m_c` the largest |value| of channel `c`, so zero offset is mid-grey; texels whose
 /// channels are all exactly zero (uncovered background) are black.
 pub fn preview_map(map: &UvMap) -> Result<Image> {
-    let n = map.height * map.width;
-    let shown: Vec<usize> = if map.channels >= 3 {
+    let n = map.height() * map.width();
+    let shown: Vec<usize> = if map.channels() >= 3 {
         vec![0, 1, 2]
     } else {
         vec![0, 0, 0]
     };
-    let scale: Vec<f32> = (0..map.channels)
+    let scale: Vec<f32> = (0..map.channels())
         .map(|c| {
             map.plane(c)
                 .iter()
@@ -29,7 +29,7 @@ pub fn preview_map(map: &UvMap) -> Result<Image> {
         .collect();
     let mut data = vec![0u16; n * 3];
     for i in 0..n {
-        if (0..map.channels).all(|c| map.plane(c)[i] == 0.0) {
+        if (0..map.channels()).all(|c| map.plane(c)[i] == 0.0) {
             continue;
         }
         for (k, &c) in shown.iter().enumerate() {
@@ -37,7 +37,7 @@ pub fn preview_map(map: &UvMap) -> Result<Image> {
             data[i * 3 + k] = (x.clamp(0.0, 1.0) * 255.0).round() as u16;
         }
     }
-    Image::new(map.width as u32, map.height as u32, 3, 8, data)
+    Image::new(map.width() as u32, map.height() as u32, 3, 8, data)
 }
 
 fn find(parent: &mut [u32], mut x: u32) -> u32 {

@@ -29,8 +29,8 @@ pub fn uv_to_pixel(uv: Vec2, width: usize, height: usize) -> Vec2 {
 pub fn map_to_tensor(map: &UvMap, device: &Device) -> Tensor<4> {
     let dtype = crate::backend::default_float_dtype(device);
     floats_to_tensor(
-        map.data.iter().map(|&v| v as f64).collect(),
-        [1, map.channels, map.height, map.width],
+        map.data().iter().map(|&v| v as f64).collect(),
+        [1, map.channels(), map.height(), map.width()],
         device,
         dtype,
     )
@@ -86,7 +86,7 @@ pub fn sample_bilinear(map: Tensor<4>, uv: Tensor<2>) -> Result<Tensor<3>> {
 /// CPU twin of [`sample_bilinear`] for one map: `[N]` UVs → `[N·C]` samples (row-major
 /// `[N, C]`), same convention and border rule.
 pub fn sample_bilinear_cpu(map: &UvMap, uvs: &[Vec2]) -> Vec<f32> {
-    let (c, h, w) = (map.channels, map.height, map.width);
+    let (c, h, w) = (map.channels(), map.height(), map.width());
     let mut out = Vec::with_capacity(uvs.len() * c);
     for &uv in uvs {
         let p = uv_to_pixel(uv, w, h);

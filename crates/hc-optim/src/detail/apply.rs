@@ -9,7 +9,7 @@ use crate::error::{OptimError, Result};
 /// put side by side (face left, scalp right) and is resized to `res × res` (reference §6);
 /// a 3-channel map is returned as it is.
 pub fn reassemble_map(map: &UvMap, res: usize) -> Result<UvMap> {
-    match map.channels {
+    match map.channels() {
         3 => Ok(map.clone()),
         6 => Ok(from_training_sample(map, res)?),
         c => Err(OptimError::InvalidArgument(format!(
@@ -22,7 +22,7 @@ pub fn reassemble_map(map: &UvMap, res: usize) -> Result<UvMap> {
 /// upsampling ×2 (texel-centre aligned), as the official sampling script does; the right
 /// half is unchanged. Needs a height and a half-width that are even.
 pub fn smooth_face_half(map: &UvMap) -> Result<UvMap> {
-    let (c, h, w) = (map.channels, map.height, map.width);
+    let (c, h, w) = (map.channels(), map.height(), map.width());
     let hw = w / 2;
     if w % 2 != 0 || hw % 2 != 0 || h % 2 != 0 {
         return Err(OptimError::InvalidArgument(format!(
@@ -39,7 +39,7 @@ pub fn smooth_face_half(map: &UvMap) -> Result<UvMap> {
     for ch in 0..c {
         for y in 0..h {
             for x in 0..hw {
-                out.data[(ch * h + y) * w + x] = smooth.at(ch, y, x);
+                out.data_mut()[(ch * h + y) * w + x] = smooth.at(ch, y, x);
             }
         }
     }
@@ -55,10 +55,10 @@ pub fn apply_map(
     map: &UvMap,
     scale: f32,
 ) -> Result<Vec<Vec3>> {
-    if map.channels != 3 {
+    if map.channels() != 3 {
         return Err(OptimError::InvalidArgument(format!(
             "offsets need a 3-channel map, got {}",
-            map.channels
+            map.channels()
         )));
     }
     let d = sample_vertex_values(map, positions.len(), faces, layout)?;
