@@ -8,6 +8,7 @@
 use burn::tensor::{Device, Tensor, TensorData};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
+use rand_distr::StandardNormal;
 
 /// A generator for draw `stream` of step `step` of a run seeded with `seed` (SplitMix-style
 /// mixing so that neighbouring steps get unrelated streams).
@@ -20,16 +21,14 @@ pub fn step_rng(seed: u64, step: u64, stream: u64) -> StdRng {
     StdRng::seed_from_u64(x)
 }
 
-/// One standard normal sample (Box–Muller; `1 − u` keeps the logarithm finite).
+/// One standard normal sample (`rand_distr`'s ziggurat).
 pub fn standard_normal(rng: &mut StdRng) -> f64 {
-    let u1: f64 = 1.0 - rng.random::<f64>();
-    let u2: f64 = rng.random::<f64>();
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    rng.sample(StandardNormal)
 }
 
 /// `n` standard normal samples.
 pub fn normal_vec(rng: &mut StdRng, n: usize) -> Vec<f64> {
-    (0..n).map(|_| standard_normal(rng)).collect()
+    rng.sample_iter(StandardNormal).take(n).collect()
 }
 
 /// A float tensor of `shape` from row-major `values`, in the device's default float dtype

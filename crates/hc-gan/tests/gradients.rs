@@ -20,7 +20,7 @@ use hc_gan::rng::tensor_from_f64;
 use hc_gan::rng::{normal_tensor, to_f64_vec};
 use hc_gan::synthesis::SynthesisNetwork;
 use hc_gan::{DiscriminatorConfig, Generator, GeneratorConfig};
-use hc_geom::gradcheck::{GradCheckOptions, check_directional, check_gradient};
+use hc_geom::gradcheck::{Difference, GradCheckOptions, check_directional, check_gradient};
 use proptest::prelude::*;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
@@ -401,8 +401,15 @@ fn hand_written_modulated_conv_vjp_equals_autodiff() {
 fn minibatch_stddev_gradient_and_hand_written_vjp() {
     let d = dev();
     let x = randn(11, [4, 4, 3, 3], &d);
+    // Ridders' extrapolation from ε = 1e-3: one central difference at 1e-6 rounds to
+    // ~1.5e-9 absolute here (f ≈ 10), 1e-5 relative on a 7.6e-5 component.
+    let ridders = GradCheckOptions {
+        eps: 1e-3,
+        difference: Difference::RIDDERS,
+        ..opts()
+    };
     for (g, f) in [(4, 1), (2, 2)] {
-        check_gradient(|x| project(minibatch_stddev(x, g, f), 12), &x, &opts())
+        check_gradient(|x| project(minibatch_stddev(x, g, f), 12), &x, &ridders)
             .unwrap()
             .within(TOL)
             .unwrap();

@@ -73,7 +73,7 @@ fn generated(g: &hc_gan::Generator, n: usize, seed: u64) -> Vec<Vec<f64>> {
         .collect()
 }
 
-/// MMD² learning check of issue 7: 300 steps of a 16-channel generator on 16² blobs.
+/// MMD² learning check: 450 steps of a 16-channel generator on 16² blobs.
 ///
 /// Why the first version failed (MMD² 0.01624 trained vs 0.01615 untrained): the Gaussian
 /// kernel's bandwidth was 1 while squared distances between the 64 features of distinct
@@ -87,15 +87,19 @@ fn generated(g: &hc_gan::Generator, n: usize, seed: u64) -> Vec<Vec<f64>> {
 /// Seeds 4 and 5 gave trained/untrained ratios 0.18 and 0.15 (seed 3: 0.093). Cheaper
 /// variants were measured and are not reliable enough: 150 or 200 steps (ratio 0.26, 0.40),
 /// 12 channels (0.16, 0.24, 0.14 for seeds 3–5), 8 channels (0.250; 0.23 at 450 steps).
+/// Those numbers were for Box–Muller normal draws. With `rand_distr`'s (other streams for
+/// the initial weights, latents and noise) 300 steps gave ratios 0.29, 0.41, 0.20 for
+/// seeds 3–5 (seed 3: untrained 2.52e-1, trained 7.28e-2), 450 steps 0.110, 0.101, 0.047
+/// (seed 3: trained 2.77e-2): hence 450.
 #[test]
 fn short_run_lowers_mmd_well_below_the_untrained_generator() {
-    let (res, steps) = (16usize, 300u64);
+    let (res, steps) = (16usize, 450u64);
     let device = Device::flex().autodiff();
     let data = MapDataset::from_raw(blobs_at(res, 256, 1), 1, res).unwrap();
     // Held-out reals in the training data's normalisation.
     let mut held_out = blobs_at(res, 256, 2);
     for m in &mut held_out {
-        let (mu, sd) = (data.normalization.mean[0], data.normalization.std[0]);
+        let (mu, sd) = (data.normalization.mean()[0], data.normalization.std()[0]);
         m.iter_mut().for_each(|v| *v = (*v - mu) / sd);
     }
     let feats = RandomFeatures::new(res * res, 64, 99);
@@ -299,7 +303,7 @@ fn dataset_reads_npy_and_png16_and_normalises() {
     }
     // Round trip to raw values.
     let mut m = ds.maps[1].clone();
-    ds.normalization.denormalize(&mut m, 16);
+    ds.normalization.denormalize(&mut m, 16).unwrap();
     assert!((m[5] - 10.0).abs() < 1e-9);
 
     let pdir = tempfile::tempdir().unwrap();
@@ -309,7 +313,17 @@ fn dataset_reads_npy_and_png16_and_normalises() {
     img.save(pdir.path().join("m.png")).unwrap();
     let (c, h, w, v) = hc_gan::dataset::read_map(&pdir.path().join("m.png")).unwrap();
     assert_eq!((c, h, w), (1, 4, 4));
-    assert!((v[6] - 6000.0 / 65535.0).abs() < 1e-12);
+    // The official encoding: working units `s/65535·40 − 20` (f32 storage).
+    assert!(
+        (v[6] - (6000.0 / 65535.0 * 40.0 - 20.0)).abs() < 1e-5,
+        "{}",
+        v[6]
+    );
+    // The dataset reads the PNG in the same units.
+    let ds = MapDataset::load(pdir.path()).unwrap();
+    let mut raw = ds.maps[0].clone();
+    ds.normalization.denormalize(&mut raw, 16).unwrap();
+    assert!((raw[6] - v[6]).abs() < 1e-9);
     // Errors name the file.
     std::fs::write(pdir.path().join("bad.npy"), b"nope").unwrap();
     let e = hc_gan::dataset::read_map(&pdir.path().join("bad.npy")).unwrap_err();
@@ -330,7 +344,7 @@ fn mirroring_flips_x_and_negates_raw_x_offsets() {
     let ds = MapDataset::from_raw(raw.clone(), 2, 4).unwrap();
     let m = mirror_x(&ds.maps[0], 2, 4, &[0], &ds.normalization);
     let mut back = m.clone();
-    ds.normalization.denormalize(&mut back, 16);
+    ds.normalization.denormalize(&mut back, 16).unwrap();
     for y in 0..4 {
         for x in 0..4 {
             // Channel 0 (an x offset): mirrored and negated in raw units.
@@ -392,7 +406,12 @@ fn pca_recovers_a_low_dimensional_gaussian() {
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("pca.json");
     pca.save(&p).unwrap();
-    assert_eq!(Pca::load(&p).unwrap().variances, pca.variances);
+    // serde_json's default float parsing may land one ulp off the written value.
+    let back = Pca::load(&p).unwrap();
+    for (a, b) in back.variances.iter().zip(&pca.variances) {
+        assert!((a - b).abs() <= 2.0 * f64::EPSILON * b.abs(), "{a} vs {b}");
+    }
+    assert_eq!(back.components.len(), pca.components.len());
 }
 
 /// Every float parameter's values by module path.

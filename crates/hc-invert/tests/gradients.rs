@@ -8,7 +8,7 @@ use hc_gan::dataset::Normalization;
 use hc_gan::rng::normal_tensor;
 use hc_gan::{Generator, GeneratorConfig};
 use hc_geom::TriMesh;
-use hc_geom::gradcheck::{GradCheckOptions, check_gradient};
+use hc_geom::gradcheck::{Difference, GradCheckOptions, check_gradient};
 use hc_invert::MapLayout;
 use hc_invert::layout::join_halves;
 use hc_invert::noise::noise_regularizer;
@@ -115,7 +115,7 @@ proptest! {
     #[test]
     fn layout_gradients(seed in 0u64..1000) {
         let d = dev();
-        let norm = Normalization { mean: vec![0.5, -1.0, 2.0, 0.1, 0.2, 0.3], std: vec![2.0, 0.5, 1.5, 1.0, 3.0, 0.7] };
+        let norm = Normalization::new(vec![0.5, -1.0, 2.0, 0.1, 0.2, 0.3], vec![2.0, 0.5, 1.5, 1.0, 3.0, 0.7]).unwrap();
         let x = randn(seed, [1, 6, 4, 4], &d);
         let r = randn(seed + 1, [1, 3, 4, 8], &d);
         let f = |x: Tensor<4>| (MapLayout::Halves.to_uv_map(x, &norm).unwrap() * r.clone()).sum();
@@ -187,10 +187,7 @@ fn grid_template(n: usize) -> TriMesh {
 fn points_objective_gradient_wrt_w() {
     let d = dev();
     let g = tiny(6, 7, &d);
-    let norm = Normalization {
-        mean: vec![0.0; 6],
-        std: vec![0.05; 6],
-    };
+    let norm = Normalization::new(vec![0.0; 6], vec![0.05; 6]).unwrap();
     let mesh = grid_template(6);
     let template = UvTemplate::from_mesh(&mesh, &d).unwrap();
     let head = HeadGenerator {
@@ -249,16 +246,23 @@ fn points_objective_gradient_wrt_w() {
                 .total
         };
         // The closest points on the surface are found in f32 (the BVH), so f(x ± ε) carries
-        // f32 noise: measured, the point-to-surface error scales as 1/ε (2.7e-4 at 1e-6,
-        // 8.2e-5 at 1e-5, 6.7e-6 at 1e-4) and is within 1e-6 at ε = 1e-3; the Chamfer term
-        // (exact nearest vertices, no f32 solve) passes at every ε from 1e-7 to 1e-3.
-        let eps = match term {
-            PointTerm::PointToSurface => 1e-3,
-            PointTerm::Chamfer { .. } => 1e-6,
-        };
-        let o = GradCheckOptions {
-            eps,
-            ..GradCheckOptions::default()
+        // f32 noise: the point-to-surface error scales as 1/ε below ε ≈ 1e-3 (measured
+        // with these weights: 8.2e-5 at 1e-5, 9.1e-6 at 1e-4), and with the drawn noise
+        // maps and their regulariser the central difference's truncation error grows above
+        // it (2.5e-5 at 1e-3, 1.4e-4 at 3e-3). Ridders' extrapolation from ε = 3e-3 removes
+        // the truncation and keeps the step large: 5.1e-7 (fixed noise) and 2.6e-7 (drawn).
+        // The Chamfer term (exact nearest vertices, no f32 solve) passes central at every ε
+        // from 1e-5 to 3e-3 (≤ 8e-8).
+        let o = match term {
+            PointTerm::PointToSurface => GradCheckOptions {
+                eps: 3e-3,
+                difference: Difference::RIDDERS,
+                ..GradCheckOptions::default()
+            },
+            PointTerm::Chamfer { .. } => GradCheckOptions {
+                eps: 1e-6,
+                ..GradCheckOptions::default()
+            },
         };
         check_gradient(f, &w, &o).unwrap().within(TOL).unwrap();
         // W.r.t. the last (8²) noise map, which the data term sees through the noise

@@ -60,11 +60,9 @@ fn angle_between(a: Mat3, b: Mat3) -> f32 {
 #[test]
 fn umeyama_recovers_a_known_similarity_under_noise() {
     let mut rng = StdRng::seed_from_u64(11);
-    // Gaussian noise (Box–Muller), σ = 0.1 mm on a 10 cm landmark spread.
-    let gauss = |rng: &mut StdRng| -> f32 {
-        let (u1, u2): (f32, f32) = (rng.random_range(1e-7..1.0), rng.random_range(0.0..1.0));
-        1e-4 * (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos()
-    };
+    // Gaussian noise, σ = 0.1 mm on a 10 cm landmark spread.
+    let noise = rand_distr::Normal::new(0.0f32, 1e-4).unwrap();
+    let gauss = |rng: &mut StdRng| -> f32 { rng.sample(noise) };
     for trial in 0..10 {
         let axis = Vec3::new(
             rng.random_range(-1.0..1.0),

@@ -232,8 +232,7 @@ fn bad_configs_are_errors() {
 }
 
 fn gauss(rng: &mut StdRng) -> f32 {
-    let (u1, u2): (f32, f32) = (rng.random_range(1e-7..1.0), rng.random());
-    (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos()
+    rng.sample(rand_distr::StandardNormal)
 }
 
 #[test]

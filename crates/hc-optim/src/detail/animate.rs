@@ -52,9 +52,7 @@ impl HeadStatistics {
 }
 
 fn gauss(rng: &mut StdRng) -> f64 {
-    let u1: f64 = rng.random_range(f64::MIN_POSITIVE..1.0);
-    let u2: f64 = rng.random();
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    rng.sample(rand_distr::StandardNormal)
 }
 
 /// A random head from `stats`, seeded: identity (when `identity`, else the template's),
@@ -210,7 +208,7 @@ impl DetailedHead {
             presmooth(&raw, &faces, &dense.regions, &config.presmooth)?;
         let res = config
             .map_resolution
-            .unwrap_or(map.width * if map.channels == 6 { 2 } else { 1 });
+            .unwrap_or(map.width() * if map.channels() == 6 { 2 } else { 1 });
         let mut map = reassemble_map(map, res)?;
         if config.smooth_face {
             map = smooth_face_half(&map)?;

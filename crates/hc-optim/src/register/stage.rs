@@ -243,15 +243,12 @@ pub(crate) fn scaled_tensor(points: &[Vec3], s: f32, device: &Device, dtype: DTy
     points_to_tensor(&scaled, device, dtype)
 }
 
-/// `n` samples of N(0, std²), seeded (Box–Muller on a seeded `StdRng`).
+/// `n` samples of N(0, std²), seeded (a standard normal scaled, so `std = 0` gives zeros).
 fn gaussian(n: usize, std: f64, seed: u64) -> Vec<f64> {
     use rand::{Rng, SeedableRng};
-    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
-    (0..n)
-        .map(|_| {
-            let u1: f64 = rng.random_range(f64::MIN_POSITIVE..1.0);
-            let u2: f64 = rng.random();
-            std * (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-        })
+    rand::rngs::StdRng::seed_from_u64(seed)
+        .sample_iter(rand_distr::StandardNormal)
+        .take(n)
+        .map(|e: f64| std * e)
         .collect()
 }
