@@ -187,7 +187,12 @@ fn inversion_recovers_generated_maps_from_all_and_from_30_percent_of_texels() {
     let cfg = config(INVERT_STEPS, LatentSpace::W);
 
     // Known latents → target maps; invert each from all texels and from 30 % of them.
-    let truths = generated(&g, 2, 12345, &d);
+    // Measured (150 steps, six targets of seed 12345): all-texel MSE / mean map's 0.038,
+    // 0.0044, 0.0053, 0.0063, 0.011, 0.0020; unobserved 0.037, 0.0046, 0.0060, 0.0073,
+    // 0.011, 0.0037. Target 0 is the hard one (26×), the others 90–500×: every target must
+    // beat the mean map 20× (10× unobserved), and the median 50×.
+    let truths = generated(&g, 6, 12345, &d);
+    let mut ratios = Vec::new();
     for (k, truth) in truths.iter().enumerate() {
         let target = || tensor_from_f64(truth.clone(), [1, c, res, res], &d);
         let full = project(&g, MapTarget::new(target(), None).unwrap(), &cfg, &d).unwrap();
@@ -214,8 +219,9 @@ fn inversion_recovers_generated_maps_from_all_and_from_30_percent_of_texels() {
              30 %: observed {obs:.3e}, unobserved {unobs:.3e}, all {all:.3e} \
              (mean map unobserved {mean_unobs:.3e})"
         );
+        ratios.push(err_full / err_mean);
         assert!(
-            err_full < 0.02 * err_mean,
+            err_full < 0.05 * err_mean,
             "all texels: {err_full} vs mean map {err_mean}"
         );
         assert!(
@@ -223,6 +229,9 @@ fn inversion_recovers_generated_maps_from_all_and_from_30_percent_of_texels() {
             "30 %: unobserved {unobs} vs mean map {mean_unobs}"
         );
     }
+    ratios.sort_by(f64::total_cmp);
+    let median = 0.5 * (ratios[2] + ratios[3]);
+    assert!(median < 0.02, "median all-texel ratio {median}: {ratios:?}");
 
     // With the generator's own noise buffers (those the targets were made with) instead of
     // optimised noise maps: the same recovery, so the residual is the optimisation's, not
