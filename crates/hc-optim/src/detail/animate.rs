@@ -166,7 +166,8 @@ pub const PERFORMANCE: [(&str, &[&str]); 3] = [
 
 /// `[frames][names.len()]` weights of a short performance on named blendshapes: each act
 /// of [`PERFORMANCE`] whose blendshapes the model has rises and falls in its own third of
-/// the sequence, `w(t) = peak · sin²(π t / T_act)` (neutral at every act's ends).
+/// the sequence, `w(t) = peak · sin²(π (t + ½) / T_act)` for frame t of an act of
+/// T_act frames.
 /// `None` when the model has none of them (then use [`expression_sequence`]).
 pub fn blendshape_sequence(names: &[String], frames: usize, peak: f64) -> Option<Vec<Vec<f64>>> {
     let acts: Vec<Vec<usize>> = PERFORMANCE
@@ -187,10 +188,12 @@ pub fn blendshape_sequence(names: &[String], frames: usize, peak: f64) -> Option
         (0..frames)
             .map(|t| {
                 let mut w = vec![0.0; names.len()];
-                // Which act frame t is in, and where in it.
-                let x = t as f64 * acts.len() as f64 / frames.max(1) as f64;
-                let act = (x.floor() as usize).min(acts.len() - 1);
-                let phase = x - act as f64;
+                // Which act frame t is in, and where in it (frames sampled at their
+                // midpoints, so even one frame per act shows the act at its peak).
+                let act = (t * acts.len() / frames.max(1)).min(acts.len() - 1);
+                let start = act * frames / acts.len();
+                let end = ((act + 1) * frames / acts.len()).max(start + 1);
+                let phase = (t - start) as f64 / (end - start) as f64 + 0.5 / (end - start) as f64;
                 let v = peak * (std::f64::consts::PI * phase).sin().powi(2);
                 for &i in &acts[act] {
                     w[i] = v;
@@ -409,12 +412,20 @@ mod tests {
             s.iter()
                 .all(|w| w.len() == 6 && w.iter().all(|x| (0.0..=0.8 + 1e-12).contains(x)))
         );
-        // Frame 5 is the smile's peak, 15 the jaw's, 25 the blink's; the sneer never moves.
-        assert!((s[5][3] - 0.8).abs() < 1e-9 && (s[5][4] - 0.8).abs() < 1e-9 && s[5][2] == 0.0);
-        assert!((s[15][2] - 0.8).abs() < 1e-9 && s[15][0] == 0.0 && s[15][3] == 0.0);
-        assert!((s[25][0] - 0.8).abs() < 1e-9 && (s[25][1] - 0.8).abs() < 1e-9);
+        // Frames 0–9 smile, 10–19 open the jaw, 20–29 blink, each peaking mid-act; the
+        // sneer never moves.
+        let peak_of =
+            |range: std::ops::Range<usize>, i: usize| range.map(|t| s[t][i]).fold(0.0, f64::max);
+        assert!(peak_of(0..10, 3) > 0.78 && peak_of(0..10, 4) > 0.78 && peak_of(0..10, 2) == 0.0);
+        assert!(
+            peak_of(10..20, 2) > 0.78 && peak_of(10..20, 0) == 0.0 && peak_of(10..20, 3) == 0.0
+        );
+        assert!(peak_of(20..30, 0) > 0.78 && peak_of(20..30, 1) > 0.78);
         assert!(s.iter().all(|w| w[5] == 0.0));
-        assert!(s[0].iter().all(|x| *x == 0.0));
+        assert!(s[0][3] < 0.05 && s[9][3] < 0.05);
+        // One frame per act still moves the head.
+        let short = blendshape_sequence(&names, 3, 0.8).unwrap();
+        assert!((short[0][3] - 0.8).abs() < 1e-9 && (short[1][2] - 0.8).abs() < 1e-9);
         assert!(blendshape_sequence(&["other".to_string()], 10, 1.0).is_none());
     }
 
