@@ -12,7 +12,9 @@ use std::path::Path;
 
 use glam::Vec3;
 
-pub use atomic::{write_atomic, write_atomic_with};
+pub use atomic::{
+    clear_stale_temporaries, process_may_run, temporary_target, write_atomic, write_atomic_with,
+};
 pub use npy::{
     MAX_NPZ_ARRAY_BYTES, Npz, NpzValue, read_npy_f32, read_npy_f64, write_npy, write_npz,
 };
