@@ -6,14 +6,16 @@
 //! RUN/latest.json                    {"step": 123, "dir": "checkpoints/step-00000123"}
 //! ```
 //! A checkpoint directory is filled under a temporary name, renamed, and only then made
-//! current by atomically replacing `latest.json`; older checkpoint directories are removed
-//! afterwards. Modules and optimiser states are burnpack records (parameter ids included, so
-//! Adam's moments find their parameters again).
+//! current by atomically replacing `latest.json`; older checkpoint directories (and
+//! temporary ones a killed process left) are removed afterwards. A process killed at any
+//! point therefore leaves `latest.json` naming a complete checkpoint. Modules and optimiser
+//! states are burnpack records (parameter ids included, so Adam's moments find their
+//! parameters again). A trainer whose weights hold NaN or ±∞ is never saved.
 
 use std::path::{Path, PathBuf};
 
-use burn::module::Module;
-use burn::tensor::Device;
+use burn::module::{Module, ModuleVisitor, Param};
+use burn::tensor::{Device, Tensor};
 
 use crate::discriminator::Discriminator;
 use crate::error::{GanError, Result};
@@ -26,9 +28,30 @@ pub struct Latest {
     pub step: u64,
     /// Relative to the run directory.
     pub dir: String,
-    /// The trainer's running mean path length (restored on resume).
+    /// The trainer's running mean path length, for reading; resume restores it from
+    /// [`Latest::pl_mean_bits`] when present.
     #[serde(default)]
     pub pl_mean: f64,
+    /// The bits of `pl_mean` (`f64::to_bits`): a decimal in JSON does not always parse back
+    /// to the same double, and a resumed run must continue bit for bit.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pl_mean_bits: Option<u64>,
+}
+
+impl Latest {
+    fn of(t: &Trainer, dir: String) -> Self {
+        Latest {
+            step: t.step,
+            dir,
+            pl_mean: t.pl_mean,
+            pl_mean_bits: Some(t.pl_mean.to_bits()),
+        }
+    }
+
+    /// The exact running mean path length.
+    pub fn pl_mean(&self) -> f64 {
+        self.pl_mean_bits.map_or(self.pl_mean, f64::from_bits)
+    }
 }
 
 fn record_err(path: &Path, e: impl std::fmt::Display) -> GanError {
@@ -71,8 +94,63 @@ pub fn latest(run: &Path) -> Result<Option<Latest>> {
     read_json(&p).map(Some)
 }
 
-/// Write the trainer's full state as the run's current checkpoint.
+/// The first parameter of `module` (by dotted module path) that holds a NaN or ±∞, if any.
+pub fn first_non_finite<M: Module>(module: &M) -> Option<String> {
+    let mut v = FiniteCheck::default();
+    module.visit(&mut v);
+    v.bad
+}
+
+#[derive(Default)]
+struct FiniteCheck {
+    path: Vec<String>,
+    bad: Option<String>,
+}
+
+impl ModuleVisitor for FiniteCheck {
+    fn enter_module(&mut self, name: &str, _: &str) {
+        self.path.push(name.to_string());
+    }
+    fn exit_module(&mut self, _: &str, _: &str) {
+        self.path.pop();
+    }
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        if self.bad.is_some() {
+            return;
+        }
+        // One parameter at a time on the host: the save reads them all back anyway.
+        let finite =
+            crate::rng::to_f64_vec(param.val()).is_ok_and(|v| v.iter().all(|x| x.is_finite()));
+        if !finite {
+            self.bad = Some(self.path.join("."));
+        }
+    }
+}
+
+/// [`GanError::Diverged`] when a weight of G, D or the EMA generator is NaN or ±∞ (the step
+/// that made it is the last completed one, `t.step − 1`).
+pub fn ensure_finite(t: &Trainer) -> Result<()> {
+    let nets: [(&str, Option<String>); 3] = [
+        ("generator", first_non_finite(&t.g)),
+        ("discriminator", first_non_finite(&t.d)),
+        ("EMA generator", first_non_finite(&t.g_ema)),
+    ];
+    for (net, bad) in nets {
+        if let Some(param) = bad {
+            return Err(GanError::Diverged {
+                step: t.step.saturating_sub(1),
+                reason: format!("the {net} weight {param} holds NaN or infinite values"),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Write the trainer's full state as the run's current checkpoint. Refuses (with
+/// [`GanError::Diverged`]) a trainer whose weights are not finite, so the current
+/// checkpoint stays the last good one.
 pub fn save(run: &Path, t: &Trainer) -> Result<PathBuf> {
+    ensure_finite(t)?;
     let name = format!("step-{:08}", t.step);
     let ckpts = run.join("checkpoints");
     let tmp = ckpts.join(format!(".{name}.tmp"));
@@ -96,11 +174,7 @@ pub fn save(run: &Path, t: &Trainer) -> Result<PathBuf> {
     t.opt_d.save(&p).map_err(|e| record_err(&p, e))?;
     write_json(
         &tmp.join("state.json"),
-        &Latest {
-            step: t.step,
-            dir: format!("checkpoints/{name}"),
-            pl_mean: t.pl_mean,
-        },
+        &Latest::of(t, format!("checkpoints/{name}")),
     )?;
     if dir.exists() {
         std::fs::remove_dir_all(&dir).map_err(|e| GanError::io(&dir, e))?;
@@ -108,17 +182,17 @@ pub fn save(run: &Path, t: &Trainer) -> Result<PathBuf> {
     std::fs::rename(&tmp, &dir).map_err(|e| GanError::io(&dir, e))?;
     write_json(
         &run.join("latest.json"),
-        &Latest {
-            step: t.step,
-            dir: format!("checkpoints/{name}"),
-            pl_mean: t.pl_mean,
-        },
+        &Latest::of(t, format!("checkpoints/{name}")),
     )?;
-    // Only now that the new one is current, drop the older checkpoints.
+    // Only now that the new one is current, drop the older checkpoints and the temporary
+    // folders of saves that a killed process never finished (both only ever named by this
+    // function; nothing else in `checkpoints/` is touched).
     if let Ok(entries) = std::fs::read_dir(&ckpts) {
         for e in entries.flatten() {
             let n = e.file_name().to_string_lossy().to_string();
-            if n.starts_with("step-") && n != name {
+            let older = n.starts_with("step-") && n != name;
+            let unfinished = n.starts_with(".step-") && n.ends_with(".tmp");
+            if (older || unfinished) && e.path().is_dir() {
                 let _ = std::fs::remove_dir_all(e.path());
             }
         }
@@ -154,7 +228,7 @@ pub fn resume(run: &Path, device: &Device) -> Result<Trainer> {
     let p = dir.join("opt_d.bpk");
     t.opt_d = t.opt_d.clone().load(&p).map_err(|e| record_err(&p, e))?;
     t.step = l.step;
-    t.pl_mean = l.pl_mean;
+    t.pl_mean = l.pl_mean();
     Ok(t)
 }
 
@@ -179,4 +253,34 @@ pub fn load_discriminator(run: &Path, device: &Device) -> Result<Discriminator> 
     Discriminator::new(&config.discriminator, config.seed.wrapping_add(1), device)?
         .try_load_file(&p)
         .map_err(|e| record_err(&p, e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Latest;
+    use rand::rngs::StdRng;
+    use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn latest_keeps_the_running_mean_path_length_bit_for_bit() {
+        let mut rng = StdRng::seed_from_u64(1);
+        for _ in 0..20_000 {
+            let v = rng.random::<f64>() * 10f64.powi(rng.random_range(-8..4));
+            let l = Latest {
+                step: 1,
+                dir: "checkpoints/step-00000001".into(),
+                pl_mean: v,
+                pl_mean_bits: Some(v.to_bits()),
+            };
+            let text = serde_json::to_string_pretty(&l).unwrap();
+            let back: Latest = serde_json::from_str(&text).unwrap();
+            assert_eq!(back.pl_mean().to_bits(), v.to_bits(), "{v:e}");
+        }
+        // A `latest.json` without the bits still reads.
+        let old: Latest = serde_json::from_str(
+            r#"{"step": 3, "dir": "checkpoints/step-00000003", "pl_mean": 0.5}"#,
+        )
+        .unwrap();
+        assert_eq!(old.pl_mean(), 0.5);
+    }
 }

@@ -214,6 +214,35 @@ fn killed_and_resumed_run_matches_the_uninterrupted_one() {
     assert_eq!(values(&resumed.g), values(&full.g), "G differs");
     assert_eq!(values(&resumed.d), values(&full.d), "D differs");
     assert_eq!(values(&resumed.g_ema), values(&full.g_ema), "EMA differs");
+    let losses = |d: &std::path::Path| std::fs::read_to_string(hc_gan::train::losses_path(d));
+    let full_losses = losses(full_dir.path()).unwrap();
+    assert_eq!(
+        full_losses.lines().count() as u64,
+        steps + 1,
+        "a header and a row a step"
+    );
+    assert_eq!(losses(part_dir.path()).unwrap(), full_losses);
+}
+
+#[test]
+fn sampling_in_batches_gives_the_maps_of_one_batch() {
+    let device = Device::flex();
+    let g = hc_gan::Generator::new(&tiny_config(3).generator, 3, &device).unwrap();
+    let whole = to_f64_vec(sample(&g, 7, 0.8, 4, &device)).unwrap();
+    for batch in [1, 3, 7, 10] {
+        let mut got = Vec::new();
+        let mut firsts = Vec::new();
+        hc_gan::train::sample_batched(&g, 7, 0.8, 4, batch, &device, &mut |first, maps| {
+            firsts.push(first);
+            got.extend(to_f64_vec(maps)?);
+            Ok(())
+        })
+        .unwrap();
+        assert_eq!(firsts, (0..7).step_by(batch).collect::<Vec<_>>());
+        assert!(got == whole, "batch {batch} changed the maps");
+    }
+    let err = hc_gan::train::sample_batched(&g, 7, 0.8, 4, 0, &device, &mut |_, _| Ok(()));
+    assert!(matches!(err, Err(GanError::Config(_))));
 }
 
 #[test]

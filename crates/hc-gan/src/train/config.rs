@@ -107,6 +107,13 @@ impl TrainConfig {
                 "batch, r1_interval, pl_interval and pl_batch_shrink must be positive".into(),
             ));
         }
+        let positive = |v: f64| v > 0.0 && v.is_finite();
+        if !positive(self.lr_g) || !positive(self.lr_d) {
+            return Err(GanError::Config(format!(
+                "the learning rates must be positive and finite, got lr_g {} and lr_d {}",
+                self.lr_g, self.lr_d
+            )));
+        }
         if self.pl_weight < 0.0 || !(0.0..=1.0).contains(&self.pl_decay) {
             return Err(GanError::Config(format!(
                 "pl_weight must be ≥ 0 and pl_decay in [0, 1], got {} and {}",

@@ -5,9 +5,10 @@ pub mod ema;
 pub mod trainer;
 
 pub use config::TrainConfig;
-pub use trainer::{StepStats, Trainer, sample};
+pub use trainer::{StepStats, Trainer, sample, sample_batched};
 pub mod run;
 
 pub use run::{
-    Progress, generate, train, train_on, write_grid_png, write_grid_png_values, write_maps,
+    GENERATE_BATCH, MapWriter, PREVIEW_MAPS, Progress, generate, generate_each, losses_path, train,
+    train_on, write_grid_png, write_grid_png_values, write_maps,
 };

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use burn::tensor::{Device, Tensor};
 
 use super::config::TrainConfig;
-use super::trainer::{StepStats, Trainer, sample, stream};
+use super::trainer::{StepStats, Trainer, sample_batched, stream};
 use crate::checkpoint;
 use crate::dataset::{MapDataset, Normalization};
 use crate::error::{GanError, Result};
@@ -23,6 +23,63 @@ pub struct Progress {
 /// `RUN/normalization.json`.
 pub fn normalization_path(run: &Path) -> PathBuf {
     run.join("normalization.json")
+}
+
+/// `RUN/losses.csv`: one row per completed step (`step,g_loss,d_loss,r1,pl`; the
+/// regularisers empty on the steps that skip them). A resumed run first cuts it back to the
+/// checkpoint's step, so the file of a killed and resumed run equals an uninterrupted one's.
+pub fn losses_path(run: &Path) -> PathBuf {
+    run.join("losses.csv")
+}
+
+const LOSSES_HEADER: &str = "step,g_loss,d_loss,r1,pl\n";
+
+/// Maps `generate` runs through the generator at once unless told otherwise: memory is
+/// bounded by one batch, whatever the count.
+pub const GENERATE_BATCH: usize = 8;
+
+/// The most maps [`MapWriter`] puts in `preview.png` (the first ones): the grid is held in
+/// memory until the end, so it is capped like the batches.
+pub const PREVIEW_MAPS: usize = 64;
+
+fn loss_row(s: &StepStats) -> String {
+    let opt = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
+    format!(
+        "{},{},{},{},{}\n",
+        s.step,
+        s.g_loss,
+        s.d_loss,
+        opt(s.r1),
+        opt(s.pl)
+    )
+}
+
+/// Start `RUN/losses.csv` for a run at `step`: the header alone for a fresh run; for a
+/// resumed one the rows up to `step` (later rows, and a row a kill cut short, are dropped:
+/// those steps are trained again). Returns the file, open for appending.
+fn open_losses(run: &Path, step: u64) -> Result<std::fs::File> {
+    let path = losses_path(run);
+    let mut text = String::from(LOSSES_HEADER);
+    if step > 0
+        && let Ok(old) = std::fs::read_to_string(&path)
+    {
+        for line in old.lines().skip(1) {
+            let fields: Vec<&str> = line.split(',').collect();
+            let row_step = fields.first().and_then(|f| f.parse::<u64>().ok());
+            match row_step {
+                Some(s) if fields.len() == 5 && s <= step => {
+                    text += line;
+                    text.push('\n');
+                }
+                _ => break,
+            }
+        }
+    }
+    hc_geom::io::write_atomic(&path, text.as_bytes())?;
+    std::fs::OpenOptions::new()
+        .append(true)
+        .open(&path)
+        .map_err(|e| GanError::io(&path, e))
 }
 
 /// Write a sample grid PNG (8-bit grey per channel, channels side by side, maps in rows);
@@ -79,7 +136,9 @@ pub fn write_grid_png_values(v: &[f64], n: usize, c: usize, r: usize, path: &Pat
 
 /// Train (or, with `resume`, continue) the run in `run_dir` on the maps of `data_dir`
 /// until `config.kimg`. Checkpoints every `checkpoint_every` steps and at the end; on
-/// divergence returns [`GanError::Diverged`] and leaves the last good checkpoint current.
+/// divergence (a non-finite or exploding loss, or non-finite weights when a checkpoint or
+/// sample grid is due) returns [`GanError::Diverged`] and leaves the last good checkpoint
+/// current. Appends every step's losses to `RUN/losses.csv` ([`losses_path`]).
 /// `progress` is called after every step.
 pub fn train(
     config: TrainConfig,
@@ -122,7 +181,20 @@ pub fn train_on(
         checkpoint::save_config(run_dir, &config)?;
         Trainer::new(config, device)?
     };
+    // Temporary files of writes that a killed process never finished (nothing of this
+    // process is being written yet): only the run's own file names.
+    let own = [
+        "config.json",
+        "latest.json",
+        "losses.csv",
+        "normalization.json",
+    ];
+    hc_geom::io::clear_stale_temporaries(run_dir, |n| own.contains(&n));
+    hc_geom::io::clear_stale_temporaries(&run_dir.join("samples"), |n| {
+        n.starts_with("step-") && n.ends_with(".png")
+    });
     data.normalization.save(&normalization_path(run_dir))?;
+    let mut losses = open_losses(run_dir, t.step)?;
     let total = t.config.total_steps();
     while t.step < total {
         let start = std::time::Instant::now();
@@ -135,6 +207,10 @@ pub fn train_on(
             device,
         );
         let stats = t.step(reals)?;
+        // One `write` per row: a kill leaves whole rows (and at worst one torn last row,
+        // which the next resume drops).
+        std::io::Write::write_all(&mut losses, loss_row(&stats).as_bytes())
+            .map_err(|e| GanError::io(losses_path(run_dir), e))?;
         let secs = start.elapsed().as_secs_f64().max(1e-9);
         progress(&Progress {
             stats,
@@ -142,7 +218,16 @@ pub fn train_on(
             images_per_s: t.config.batch as f64 / secs,
         });
         let every = t.config.sample_every;
-        if every > 0 && t.step.is_multiple_of(every) {
+        let sample_due = every > 0 && t.step.is_multiple_of(every);
+        let checkpoint_due =
+            t.step.is_multiple_of(t.config.checkpoint_every.max(1)) || t.step == total;
+        // A step can leave finite losses and non-finite weights (the losses are taken
+        // before the update); the next step's losses would show it, but nothing is
+        // written from such weights.
+        if sample_due || checkpoint_due {
+            checkpoint::ensure_finite(&t)?;
+        }
+        if sample_due {
             let grid = t.sample(8, 1.0, t.config.seed);
             write_grid_png(
                 grid,
@@ -151,7 +236,7 @@ pub fn train_on(
                     .join(format!("step-{:08}.png", t.step)),
             )?;
         }
-        if t.step.is_multiple_of(t.config.checkpoint_every.max(1)) || t.step == total {
+        if checkpoint_due {
             checkpoint::save(run_dir, &t)?;
         }
     }
@@ -159,7 +244,8 @@ pub fn train_on(
 }
 
 /// `count` maps from a run's EMA generator with truncation `psi`, denormalised to raw
-/// displacements, as `[count][C·R·R]` plus `(C, R)`.
+/// displacements, as `[count][C·R·R]` plus `(C, R)`; run through the generator
+/// [`GENERATE_BATCH`] at a time (the maps do not depend on the batch size).
 pub fn generate(
     run_dir: &Path,
     count: usize,
@@ -167,48 +253,116 @@ pub fn generate(
     seed: u64,
     device: &Device,
 ) -> Result<(Vec<Vec<f64>>, usize, usize)> {
+    let mut maps = Vec::with_capacity(count);
+    let (c, r) = generate_each(run_dir, count, psi, seed, GENERATE_BATCH, device, |_, m| {
+        maps.extend(m);
+        Ok(())
+    })?;
+    Ok((maps, c, r))
+}
+
+/// [`generate`] in batches of at most `batch` maps, each handed to `each` (with the index of
+/// its first map) as soon as it is made, so memory is bounded by one batch. Map `i` is the
+/// same, bit for bit, for every batch size. Returns `(C, R)`.
+pub fn generate_each(
+    run_dir: &Path,
+    count: usize,
+    psi: f64,
+    seed: u64,
+    batch: usize,
+    device: &Device,
+    mut each: impl FnMut(usize, Vec<Vec<f64>>) -> Result<()>,
+) -> Result<(usize, usize)> {
+    if batch == 0 {
+        return Err(GanError::Config(
+            "the generation batch must be positive".into(),
+        ));
+    }
     let (g, config) = checkpoint::load_generator(run_dir, device)?;
     let norm = Normalization::load(&normalization_path(run_dir))?;
-    let maps = sample(&g, count, psi, seed, device);
     let (c, r) = (config.generator.channels, config.generator.resolution);
-    let flat = to_f64_vec(maps)?;
     let per = c * r * r;
-    Ok((
-        flat.chunks(per)
+    sample_batched(&g, count, psi, seed, batch, device, &mut |first, maps| {
+        let maps = to_f64_vec(maps)?
+            .chunks(per)
             .map(|m| {
                 let mut m = m.to_vec();
                 norm.denormalize(&mut m, r * r);
                 m
             })
-            .collect(),
-        c,
-        r,
-    ))
+            .collect();
+        each(first, maps)
+    })?;
+    Ok((c, r))
 }
 
-/// Write generated maps as `.npy` files `[C, R, R]` (f32) with one PNG preview each
-/// (`map-00000.npy`, `map-00000.png`, …) plus a grid of all (`preview.png`), into `out`.
-/// Every file is written atomically. Returns the paths, maps first, then previews, then
-/// the grid.
-pub fn write_maps(maps: &[Vec<f64>], c: usize, r: usize, out: &Path) -> Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(out).map_err(|e| GanError::io(out, e))?;
-    let mut paths = Vec::new();
-    for (i, m) in maps.iter().enumerate() {
-        let p = out.join(format!("map-{i:05}.npy"));
+/// Writes generated maps one at a time as they come (`map-NNNNN.npy` `[C, R, R]` f32 and
+/// `map-NNNNN.png`), keeping only the first [`PREVIEW_MAPS`] for `preview.png`, written by
+/// [`MapWriter::finish`]. Every file is written atomically.
+pub struct MapWriter {
+    out: PathBuf,
+    c: usize,
+    r: usize,
+    next: usize,
+    npy: Vec<PathBuf>,
+    png: Vec<PathBuf>,
+    preview: Vec<f64>,
+}
+
+impl MapWriter {
+    /// A writer into `out` (created) for maps of `c × r²`.
+    pub fn new(out: &Path, c: usize, r: usize) -> Result<Self> {
+        std::fs::create_dir_all(out).map_err(|e| GanError::io(out, e))?;
+        Ok(MapWriter {
+            out: out.to_path_buf(),
+            c,
+            r,
+            next: 0,
+            npy: Vec::new(),
+            png: Vec::new(),
+            preview: Vec::new(),
+        })
+    }
+
+    /// Write the next map (`[C·R·R]`, raw units).
+    pub fn push(&mut self, m: &[f64]) -> Result<()> {
+        let (c, r, i) = (self.c, self.r, self.next);
+        let p = self.out.join(format!("map-{i:05}.npy"));
         let a =
             ndarray::ArrayD::from_shape_vec(vec![c, r, r], m.iter().map(|&v| v as f32).collect())
                 .map_err(|e| GanError::Shape(e.to_string()))?;
         hc_geom::io::write_npy(&p, &a)?;
-        paths.push(p);
-    }
-    for (i, m) in maps.iter().enumerate() {
-        let p = out.join(format!("map-{i:05}.png"));
+        self.npy.push(p);
+        let p = self.out.join(format!("map-{i:05}.png"));
         write_grid_png_values(m, 1, c, r, &p)?;
-        paths.push(p);
+        self.png.push(p);
+        if i < PREVIEW_MAPS {
+            self.preview.extend_from_slice(m);
+        }
+        self.next += 1;
+        Ok(())
     }
-    let flat: Vec<f64> = maps.iter().flatten().copied().collect();
-    let p = out.join("preview.png");
-    write_grid_png_values(&flat, maps.len(), c, r, &p)?;
-    paths.push(p);
-    Ok(paths)
+
+    /// Write `preview.png` and return every path: maps first, then previews, then the grid.
+    pub fn finish(self) -> Result<Vec<PathBuf>> {
+        let p = self.out.join("preview.png");
+        let n = self.next.min(PREVIEW_MAPS);
+        write_grid_png_values(&self.preview, n, self.c, self.r, &p)?;
+        let mut paths = self.npy;
+        paths.extend(self.png);
+        paths.push(p);
+        Ok(paths)
+    }
+}
+
+/// Write generated maps as `.npy` files `[C, R, R]` (f32) with one PNG preview each
+/// (`map-00000.npy`, `map-00000.png`, …) plus a grid of the first [`PREVIEW_MAPS`]
+/// (`preview.png`), into `out`. Every file is written atomically. Returns the paths, maps
+/// first, then previews, then the grid.
+pub fn write_maps(maps: &[Vec<f64>], c: usize, r: usize, out: &Path) -> Result<Vec<PathBuf>> {
+    let mut w = MapWriter::new(out, c, r)?;
+    for m in maps {
+        w.push(m)?;
+    }
+    w.finish()
 }

@@ -260,8 +260,51 @@ impl Trainer {
 
 /// `count` samples of `g` from latents drawn with `seed`; constant noise, truncation `psi`.
 pub fn sample(g: &Generator, count: usize, psi: f64, seed: u64, device: &Device) -> Tensor<4> {
+    if count == 0 {
+        let z = Tensor::<2>::zeros([0, g.z_dim()], device);
+        let z = if device.is_autodiff() { z.inner() } else { z };
+        return g.forward(z, psi, NoiseMode::Const, &mut step_rng(seed, u64::MAX, 0));
+    }
+    let mut out = Vec::new();
+    sample_batched(g, count, psi, seed, count, device, &mut |_, maps| {
+        out.push(maps);
+        Ok(())
+    })
+    .expect("collecting samples cannot fail");
+    match out.len() {
+        1 => out.remove(0),
+        _ => Tensor::cat(out, 0),
+    }
+}
+
+/// [`sample`] at most `batch` maps at a time, each batch handed to `each` with the index of
+/// its first map. The latents are one stream drawn batch by batch (row `i` is the same
+/// for every batch size), so map `i` does not depend on `batch`; memory is one batch's.
+pub fn sample_batched(
+    g: &Generator,
+    count: usize,
+    psi: f64,
+    seed: u64,
+    batch: usize,
+    device: &Device,
+    each: &mut dyn FnMut(usize, Tensor<4>) -> Result<()>,
+) -> Result<()> {
+    if batch == 0 {
+        return Err(GanError::Config(
+            "the sampling batch must be positive".into(),
+        ));
+    }
     let mut rng = step_rng(seed, u64::MAX, 0);
-    let z = normal_tensor(&mut rng, [count, g.z_dim()], device);
-    let z = if device.is_autodiff() { z.inner() } else { z };
-    g.forward(z, psi, NoiseMode::Const, &mut rng)
+    let mut first = 0;
+    while first < count {
+        let n = batch.min(count - first);
+        let z = normal_tensor(&mut rng, [n, g.z_dim()], device);
+        let z = if device.is_autodiff() { z.inner() } else { z };
+        // Constant noise draws nothing; a copy keeps the latent stream independent of the
+        // generator even so.
+        let maps = g.forward(z, psi, NoiseMode::Const, &mut rng.clone());
+        each(first, maps)?;
+        first += n;
+    }
+    Ok(())
 }
