@@ -275,8 +275,11 @@ pub fn register_scan(
         let _ = std::fs::remove_dir_all(&staging);
         return Err(e);
     }
+    // A folder at `dest` was not made by a registration (ours always hold `result.json`
+    // and are skipped or refused before this): it is left alone.
     if dest.exists() {
-        std::fs::remove_dir_all(dest).with_context(|| format!("replacing {}", dest.display()))?;
+        let _ = std::fs::remove_dir_all(&staging);
+        bail!("{}: {}", dest.display(), NOT_A_REGISTRATION);
     }
     std::fs::rename(&staging, dest)
         .with_context(|| format!("moving {} into place", dest.display()))?;
@@ -497,9 +500,87 @@ impl DatasetSummary {
     }
 }
 
+/// Why a scan's output folder that holds no `result.json` is not replaced.
+const NOT_A_REGISTRATION: &str = "exists but holds no result.json, so it is not a finished \
+     registration; it is left untouched (move it away to register this scan)";
+
+/// What became of the hidden staging folders (`.EXPRESSION.partial-PID`) of this shard's
+/// scans found at the start of a run.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct StaleStaging {
+    /// Left by a process that is gone, holding only files a registration writes: removed.
+    pub removed: Vec<PathBuf>,
+    /// Of a running process (another shard or run), or holding files a registration
+    /// does not write: kept, and never read.
+    pub kept: Vec<PathBuf>,
+}
+
+/// The process id in a staging folder name `.{expression}.partial-PID`, if it is one.
+fn staging_pid(name: &str, expression: &str) -> Option<u32> {
+    let pid = name.strip_prefix('.')?.strip_prefix(expression)?;
+    let pid = pid.strip_prefix(".partial-")?;
+    // Only digits: `u32::from_str` would also take a leading `+`.
+    if pid.is_empty() || !pid.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    pid.parse().ok()
+}
+
+/// Whether every entry of `dir` is a plain file a registration writes into its staging
+/// folder: an output ([`SCAN_OUTPUTS`], [`MAP_OUTPUTS`]) or the temporary name of one
+/// being written atomically (`.NAME.tmpPID`).
+fn holds_only_scan_outputs(dir: &Path) -> bool {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return false;
+    };
+    let known = |n: &str| SCAN_OUTPUTS.contains(&n) || MAP_OUTPUTS.contains(&n);
+    entries.into_iter().all(|e| {
+        let Ok(e) = e else { return false };
+        let name = e.file_name().to_string_lossy().into_owned();
+        let temporary = hc_geom::io::temporary_target(&name).is_some_and(|(n, _)| known(n));
+        let is_file = e.file_type().is_ok_and(|t| t.is_file());
+        is_file && (known(&name) || temporary)
+    })
+}
+
+/// Clear the staging folders that killed runs left beside the output folders of `entries`:
+/// one whose process is gone (or is this process's id, reused: this run has staged
+/// nothing yet) and that holds only registration outputs is removed; any other is kept.
+/// Nothing but `.EXPRESSION.partial-PID` folders of these scans is looked at.
+pub fn clear_stale_staging(out: &Path, entries: &[ScanEntry]) -> StaleStaging {
+    let mut stale = StaleStaging::default();
+    let me = std::process::id();
+    let mut seen = std::collections::HashSet::new();
+    for e in entries {
+        let parent = out.join(&e.subject);
+        let Ok(listing) = std::fs::read_dir(&parent) else {
+            continue;
+        };
+        for item in listing.flatten() {
+            let name = item.file_name().to_string_lossy().into_owned();
+            let Some(pid) = staging_pid(&name, &e.expression) else {
+                continue;
+            };
+            let path = item.path();
+            if !seen.insert(path.clone()) || !item.file_type().is_ok_and(|t| t.is_dir()) {
+                continue;
+            }
+            let gone = pid == me || !hc_geom::io::process_may_run(pid);
+            if gone && holds_only_scan_outputs(&path) && std::fs::remove_dir_all(&path).is_ok() {
+                stale.removed.push(path);
+            } else {
+                stale.kept.push(path);
+            }
+        }
+    }
+    stale
+}
+
 /// Register this shard's scans of `data` into `out`. Finished scans (their folder has a
 /// `result.json`) are skipped with `resume` and refused without it; a failing scan is
-/// reported and the others go on. Writes the summary and returns it.
+/// reported and the others go on; a scan whose output folder exists without a
+/// `result.json` fails and the folder is left as it is. Staging folders that killed runs
+/// left are cleared first ([`clear_stale_staging`]). Writes the summary and returns it.
 pub fn register_dataset(
     data: &Path,
     out: &Path,
@@ -529,6 +610,16 @@ pub fn register_dataset(
         );
     }
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let stale = clear_stale_staging(out, &entries);
+    for p in &stale.removed {
+        eprintln!("removed {}: staged by a run that was stopped", p.display());
+    }
+    for p in &stale.kept {
+        eprintln!(
+            "left {} alone: its process is running or it holds other files",
+            p.display()
+        );
+    }
     let bars = MultiProgress::new();
     let style = |t: &str| ProgressStyle::with_template(t).map_err(|e| anyhow::anyhow!("{e}"));
     let scans_bar = bars.add(ProgressBar::new(entries.len() as u64));
@@ -543,6 +634,16 @@ pub fn register_dataset(
         scans_bar.set_message(entry.id());
         let report = if done {
             skipped(entry, &dest(entry))
+        } else if dest(entry).exists() {
+            let message = format!("{}: {NOT_A_REGISTRATION}", dest(entry).display());
+            bars.suspend(|| eprintln!("{}: failed: {message}", entry.id()));
+            ScanReport {
+                subject: entry.subject.clone(),
+                expression: entry.expression.clone(),
+                status: "failed".into(),
+                message: Some(message),
+                ..ScanReport::default()
+            }
         } else {
             iter_bar.reset();
             let t = Instant::now();
