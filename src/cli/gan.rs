@@ -4,10 +4,11 @@ use std::path::PathBuf;
 
 use anyhow::{Context, bail};
 use clap::Args;
+use hc_gan::GanError;
 use hc_gan::GeneratorConfig;
 use hc_gan::checkpoint;
 use hc_gan::dataset::MapDataset;
-use hc_gan::train::{Progress, TrainConfig, generate, train_on, write_maps};
+use hc_gan::train::{GENERATE_BATCH, MapWriter, Progress, TrainConfig, generate_each, train_on};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
@@ -47,6 +48,13 @@ pub struct TrainArgs {
     /// Path-length regularisation weight (0: off).
     #[arg(long, default_value_t = 2.0)]
     pub pl_weight: f64,
+    /// Generator learning rate (default 0.002). With `--resume` it replaces the run's, e.g.
+    /// to continue a diverged run from its last good checkpoint more gently.
+    #[arg(long)]
+    pub lr_g: Option<f64>,
+    /// Discriminator learning rate (default 0.001); like `--lr-g` on `--resume`.
+    #[arg(long)]
+    pub lr_d: Option<f64>,
     /// Mirror maps in x (negating the x-offset channels 0 and 3) with probability ½.
     #[arg(long)]
     pub mirror: bool,
@@ -59,7 +67,8 @@ pub struct TrainArgs {
     /// Seed of initialisation and of every random draw.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Continue the run in `--out` from its latest checkpoint (until `--kimg`).
+    /// Continue the run in `--out` from its latest checkpoint (until `--kimg`), bit for bit
+    /// as if it had never stopped. Without it, a folder that holds a checkpoint is refused.
     #[arg(long)]
     pub resume: bool,
     /// Print the summary as JSON.
@@ -81,6 +90,10 @@ pub struct GenerateArgs {
     /// Seed of the latents.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Maps run through the generator at once (memory grows with it, not with --count; the
+    /// maps do not depend on it).
+    #[arg(long, default_value_t = GENERATE_BATCH)]
+    pub batch: usize,
     /// Output folder for `map-NNNNN.npy` (raw displacement units), PNG previews and a grid.
     #[arg(long)]
     pub out: PathBuf,
@@ -150,8 +163,11 @@ fn train_config(args: &TrainArgs, channels: usize, resolution: usize) -> TrainCo
         .with_channels(channels)
         .with_channel_base(args.channel_base)
         .with_channel_max(args.channel_max);
+    let defaults = TrainConfig::for_generator(g.clone());
     TrainConfig::for_generator(g)
         .with_batch(args.batch)
+        .with_lr_g(args.lr_g.unwrap_or(defaults.lr_g))
+        .with_lr_d(args.lr_d.unwrap_or(defaults.lr_d))
         .with_r1_gamma(args.r1_gamma)
         .with_pl_weight(args.pl_weight)
         .with_mirror(args.mirror)
@@ -177,11 +193,34 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
             data.resolution
         );
     }
-    let resuming = args.resume && checkpoint::latest(&args.out)?.is_some();
+    for (flag, lr) in [("--lr-g", args.lr_g), ("--lr-d", args.lr_d)] {
+        if let Some(lr) = lr
+            && !(lr > 0.0 && lr.is_finite())
+        {
+            bail!("{flag} must be positive and finite, got {lr}");
+        }
+    }
+    let latest = checkpoint::latest(&args.out)?;
+    if let (false, Some(l)) = (args.resume, &latest) {
+        // Starting over would replace its checkpoints at the first save.
+        bail!(
+            "{} already holds a run (checkpoint at step {}); pass --resume to continue it, or \
+             choose another --out",
+            args.out.display(),
+            l.step
+        );
+    }
+    let resuming = args.resume && latest.is_some();
     let config = if resuming {
-        // Continue under the run's own configuration; only the length may change.
-        let c = checkpoint::load_config(&args.out)?.with_kimg(args.kimg);
-        checkpoint::save_config(&args.out, &c)?;
+        // Continue under the run's own configuration; only the length and the learning
+        // rates may change.
+        let mut c = checkpoint::load_config(&args.out)?.with_kimg(args.kimg);
+        if let Some(lr) = args.lr_g {
+            c.lr_g = lr;
+        }
+        if let Some(lr) = args.lr_d {
+            c.lr_d = lr;
+        }
         c
     } else {
         train_config(args, data.channels, data.resolution)
@@ -189,6 +228,9 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
     config
         .validate()
         .with_context(|| format!("training on {}", args.data.display()))?;
+    if resuming {
+        checkpoint::save_config(&args.out, &config)?;
+    }
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     let total = config.total_steps();
@@ -199,7 +241,7 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
     let device = hc_geom::backend::cpu_autodiff();
     let start = std::time::Instant::now();
     let mut last = None;
-    let t = train_on(
+    let result = train_on(
         config,
         &data,
         &args.out,
@@ -213,8 +255,26 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
             ));
             last = Some(p.stats);
         },
-    )
-    .with_context(|| format!("training on {}", args.data.display()))?;
+    );
+    let t = match result {
+        Ok(t) => t,
+        Err(e @ GanError::Diverged { .. }) => {
+            bar.finish_and_clear();
+            let kept = match checkpoint::latest(&args.out) {
+                Ok(Some(l)) => format!(
+                    "the last good checkpoint (step {}) is kept in {}; --resume with a lower \
+                     --lr-g / --lr-d continues from it",
+                    l.step,
+                    args.out.display()
+                ),
+                _ => format!("{} holds no checkpoint yet", args.out.display()),
+            };
+            bail!("{e}; {kept}");
+        }
+        Err(e) => {
+            return Err(e).with_context(|| format!("training on {}", args.data.display()));
+        }
+    };
     bar.finish_and_clear();
     let stats = last.unwrap_or_default();
     TrainSummary {
@@ -237,13 +297,38 @@ pub fn generate_maps(args: &GenerateArgs) -> anyhow::Result<()> {
     if !args.truncation.is_finite() {
         bail!("--truncation must be finite, got {}", args.truncation);
     }
+    if args.batch == 0 {
+        bail!("--batch must be positive");
+    }
     let device = hc_geom::backend::device(hc_geom::backend::BackendKind::Cpu)?;
-    let (maps, c, r) = generate(&args.run, args.count, args.truncation, args.seed, &device)
-        .with_context(|| format!("generating from the run {}", args.run.display()))?;
-    let files = write_maps(&maps, c, r, &args.out)?;
+    let context = || format!("generating from the run {}", args.run.display());
+    let config = checkpoint::load_config(&args.run).with_context(context)?;
+    let (c, r) = (config.generator.channels, config.generator.resolution);
+    // Made with the first batch, so a run that cannot generate leaves no output folder.
+    let mut writer: Option<MapWriter> = None;
+    generate_each(
+        &args.run,
+        args.count,
+        args.truncation,
+        args.seed,
+        args.batch,
+        &device,
+        |_, maps| {
+            let w = match &mut writer {
+                Some(w) => w,
+                None => writer.insert(MapWriter::new(&args.out, c, r)?),
+            };
+            maps.iter().try_for_each(|m| w.push(m))
+        },
+    )
+    .with_context(context)?;
+    let files = match writer {
+        Some(w) => w.finish()?,
+        None => bail!("no maps were generated"),
+    };
     GenerateSummary {
         out: args.out.clone(),
-        count: maps.len(),
+        count: args.count,
         channels: c,
         resolution: r,
         files,
