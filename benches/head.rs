@@ -9,7 +9,7 @@ use std::hint::black_box;
 use burn::tensor::Device;
 use criterion::{Criterion, criterion_group, criterion_main};
 use hc_geom::spatial::self_intersections;
-use hc_optim::fit::{FitConfig, fit_head};
+use hc_optim::fit::{FitConfig, ScanLandmarks, fit_head};
 use hc_optim::head::{HeadModel, ProceduralConfig, ProceduralHead, ProceduralModel};
 use hc_optim::synth::{
     DetailSpec, HairStyle, ParamValues, ScannerConfig, SubjectSpec, SynthConfig, Synthesizer,
@@ -71,13 +71,14 @@ fn bench_head(c: &mut Criterion) {
         surface_iterations: 10,
         ..Default::default()
     };
+    let landmarks = ScanLandmarks::all_of(&model, &sample.landmarks).unwrap();
     g.bench_function("fit_10_surface_iterations_5k_head_8k_samples", |b| {
         b.iter(|| {
             black_box(
                 fit_head(
                     &model,
                     &sample.scan.mesh,
-                    Some(&sample.landmarks),
+                    Some(&landmarks),
                     &cfg,
                     &dev,
                     |_| {},

@@ -168,6 +168,47 @@ fn fit_fails_cleanly_on_a_missing_or_corrupt_scan() {
     ]);
     assert_clean_failure(&out, "bad_landmarks.npy");
     assert!(!out_dir.exists());
+
+    // Landmark files in no known convention, partly-NaN rows and bad embeddings.
+    let npy = |name: &str, rows: usize, fill: f32| {
+        let p = dir.path().join(name);
+        let a = ndarray::ArrayD::from_shape_vec(vec![rows, 3], vec![fill; rows * 3]).unwrap();
+        hc_geom::io::write_npy(&p, &a).unwrap();
+        p
+    };
+    let ten = npy("ten_landmarks.npy", 10, 0.01);
+    let mut partly = ndarray::ArrayD::from_shape_vec(vec![68, 3], vec![0.01f32; 204]).unwrap();
+    partly[[5, 1]] = f32::NAN;
+    let partly_path = dir.path().join("partly_nan.npy");
+    hc_geom::io::write_npy(&partly_path, &partly).unwrap();
+    let embedding = dir.path().join("embedding.json");
+    std::fs::write(
+        &embedding,
+        r#"{"faces": [0, 99999999], "barycentrics": [[1,0,0],[1,0,0]]}"#,
+    )
+    .unwrap();
+    let two = npy("two_landmarks.npy", 2, 0.01);
+    for (landmarks, extra, needle) in [
+        (&ten, None, "10 landmarks given"),
+        (&partly_path, None, "partly NaN"),
+        (&two, Some(&embedding), "embedding.json"),
+    ] {
+        let mut args = vec![
+            "fit",
+            "--scan",
+            good.to_str().unwrap(),
+            "--landmarks",
+            landmarks.to_str().unwrap(),
+            "--out",
+            out_dir.to_str().unwrap(),
+        ];
+        if let Some(e) = extra {
+            args.extend(["--landmark-embedding", e.to_str().unwrap()]);
+        }
+        let out = headcraft(&args);
+        assert_clean_failure(&out, needle);
+        assert!(!out_dir.exists());
+    }
 }
 
 #[test]

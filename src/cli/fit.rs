@@ -6,10 +6,11 @@ use anyhow::{Context, bail};
 use clap::Args;
 use glam::Vec3;
 use hc_geom::backend::{BackendKind, device};
-use hc_geom::io::{PlyEncoding, read_mesh, read_npy_f32, write_atomic, write_ply, write_png};
+use hc_geom::io::{PlyEncoding, read_mesh, write_atomic, write_ply, write_png};
 use hc_geom::render::{OrthoView, render_shaded_views};
 use hc_geom::spatial::MeshIndex;
-use hc_optim::fit::{FitConfig, fit_head};
+use hc_optim::fit::{FitConfig, ScanLandmarks, fit_head, read_scan_landmarks};
+use hc_optim::head::{HeadModel, read_landmark_embedding};
 use hc_optim::synth::{GroundTruthRecord, ParamValues};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
@@ -25,12 +26,17 @@ pub struct FitArgs {
     /// Output folder: `flame.ply` (the fitted head), `fit.json`, `loss.csv`, `preview.png`.
     #[arg(long)]
     pub out: PathBuf,
-    /// Landmarks `[68, 3]` (.npy) on the scan; default: `landmarks.npy` beside the scan,
-    /// if there is one.
+    /// Landmarks `[K, 3]` (.npy, metres) on the scan, a row of NaN for each one not
+    /// observed: 68 (iBUG), 51 (iBUG without the jaw contour) or, with
+    /// --landmark-embedding, any K. Default: `landmarks.npy` beside the scan, if there is one.
     #[arg(long)]
     pub landmarks: Option<PathBuf>,
-    /// Ignore landmarks (initialise by aligning centroids).
-    #[arg(long, conflicts_with = "landmarks")]
+    /// Where each of the K landmarks lies on the model: `.npz` (`lmk_faces_idx`,
+    /// `lmk_bary_coords`, as FLAME's static embedding) or `.json` (`faces`, `barycentrics`).
+    #[arg(long)]
+    pub landmark_embedding: Option<PathBuf>,
+    /// Ignore landmarks (initialise by trimmed ICP from many rotations).
+    #[arg(long, conflicts_with_all = ["landmarks", "landmark_embedding"])]
     pub no_landmarks: bool,
     /// Adam iterations on landmarks only.
     #[arg(long, default_value_t = 100)]
@@ -66,6 +72,9 @@ pub struct FitSummary {
     pub scan: PathBuf,
     pub out: PathBuf,
     pub used_landmarks: bool,
+    /// Landmark rows in the file, and how many were observed (not NaN).
+    pub landmarks_given: usize,
+    pub landmarks_observed: usize,
     pub scale: f32,
     pub iterations: usize,
     pub loss_first: f64,
@@ -95,32 +104,17 @@ impl Report for FitSummary {
             self.loss_last,
             self.iterations,
             if self.used_landmarks {
-                " (landmark init)"
+                format!(
+                    " (landmark init, {} of {} observed)",
+                    self.landmarks_observed, self.landmarks_given
+                )
             } else {
-                ""
+                " (ICP init)".to_string()
             },
             self.scan_to_fit_median_mm,
             self.scan_to_fit_p90_mm
         )
     }
-}
-
-fn read_landmarks(path: &Path) -> anyhow::Result<Vec<Vec3>> {
-    let a = read_npy_f32(path)?;
-    let shape = a.shape().to_vec();
-    if shape.len() != 2 || shape[1] != 3 || shape[0] == 0 {
-        bail!(
-            "{}: landmarks must be an [L, 3] array, got {shape:?}",
-            path.display()
-        );
-    }
-    let v: Vec<f32> = a.iter().copied().collect();
-    if v.iter().any(|x| !x.is_finite()) {
-        bail!("{}: landmarks contain non-finite values", path.display());
-    }
-    Ok(v.chunks_exact(3)
-        .map(|c| Vec3::new(c[0], c[1], c[2]))
-        .collect())
 }
 
 fn rms(a: &[f64], b: &[f64]) -> f64 {
@@ -140,7 +134,15 @@ pub fn run(args: &FitArgs) -> anyhow::Result<()> {
         (None, false) if beside.is_file() => Some(beside),
         _ => None,
     };
-    let landmarks = landmark_path.as_deref().map(read_landmarks).transpose()?;
+    if args.landmark_embedding.is_some() && landmark_path.is_none() {
+        bail!(
+            "--landmark-embedding needs landmarks (--landmarks, or landmarks.npy beside the scan)"
+        );
+    }
+    let landmark_points = landmark_path
+        .as_deref()
+        .map(read_scan_landmarks)
+        .transpose()?;
     let gt_path = args.scan.with_file_name("ground_truth.json");
     let ground_truth: Option<GroundTruthRecord> = if gt_path.is_file() {
         let text = std::fs::read_to_string(&gt_path)
@@ -155,6 +157,21 @@ pub fn run(args: &FitArgs) -> anyhow::Result<()> {
 
     let dev = device(BackendKind::Cpu)?;
     let model = args.model.load(&dev)?;
+    let landmarks = match landmark_points {
+        Some(points) => {
+            let embedding = args
+                .landmark_embedding
+                .as_deref()
+                .map(|p| read_landmark_embedding(p, model.template().mesh.faces()))
+                .transpose()?;
+            let path = landmark_path.as_deref().unwrap_or(Path::new("landmarks"));
+            Some(
+                ScanLandmarks::for_model(&model, &points, embedding)
+                    .with_context(|| format!("{}", path.display()))?,
+            )
+        }
+        None => None,
+    };
     let config = FitConfig {
         landmark_iterations: if landmarks.is_some() {
             args.landmark_iterations
@@ -177,7 +194,7 @@ pub fn run(args: &FitArgs) -> anyhow::Result<()> {
         ProgressStyle::with_template("fit {bar:40} {pos}/{len} loss {msg} [{elapsed}]")
             .map_err(|e| anyhow::anyhow!("progress style: {e}"))?,
     );
-    let fit = fit_head(&model, &scan, landmarks.as_deref(), &config, &dev, |r| {
+    let fit = fit_head(&model, &scan, landmarks.as_ref(), &config, &dev, |r| {
         bar.set_message(format!("{:.4}", r.total));
         bar.inc(1);
     })
@@ -241,6 +258,8 @@ pub fn run(args: &FitArgs) -> anyhow::Result<()> {
         scan: args.scan.clone(),
         out: out.clone(),
         used_landmarks: landmarks.is_some(),
+        landmarks_given: landmarks.as_ref().map_or(0, ScanLandmarks::given),
+        landmarks_observed: landmarks.as_ref().map_or(0, |l| l.points().len()),
         scale: fit.scale,
         iterations: total,
         loss_first: fit.history.first().map_or(0.0, |r| r.total),

@@ -9,7 +9,7 @@ use burn::tensor::Device;
 use glam::{Vec2, Vec3};
 use hc_geom::io::{NpzValue, write_npz};
 use hc_geom::tensor::tensor_to_f64;
-use hc_optim::fit::{FitConfig, fit_head};
+use hc_optim::fit::{FitConfig, ScanLandmarks, fit_head};
 use hc_optim::head::ict::{IctPart, IctTemplate};
 use hc_optim::head::{
     ExpressionPrior, HeadModel, HeadModelSpec, HeadParams, IctArrays, IctConfig, IctModel,
@@ -359,7 +359,7 @@ fn a_bald_model_scan_is_fitted_back_to_about_a_millimetre_on_the_face() {
     let fit = fit_head(
         &model,
         &sample.scan.mesh,
-        Some(&sample.landmarks),
+        Some(&ScanLandmarks::all_of(&model, &sample.landmarks).unwrap()),
         &config,
         &dev,
         |_| {},
@@ -373,10 +373,9 @@ fn a_bald_model_scan_is_fitted_back_to_about_a_millimetre_on_the_face() {
         .sum::<f64>()
         / face.len() as f64)
         .sqrt();
-    // Measured 0.81 mm with the default schedule (the goal is 0.5 mm; 500 surface
-    // iterations gave 1.31 mm, so the schedule, not the iteration count, limits it).
+    // Measured 0.64 mm with the default schedule (the goal is 0.5 mm).
     eprintln!("ICT fit: face vertex RMS {:.3} mm", rms * 1e3);
-    assert!(rms < 1.2e-3, "face vertex RMS {:.3} mm", rms * 1e3);
+    assert!(rms < 1.0e-3, "face vertex RMS {:.3} mm", rms * 1e3);
     let smile = model.expression_index("mouthSmile_L").unwrap();
     assert!(
         (fit.params.expression[smile] - 0.5).abs() < 0.25,

@@ -7,7 +7,7 @@ use glam::{Mat3, Quat, Vec3};
 use hc_geom::mesh::Topology;
 use hc_geom::spatial::{MeshIndex, PointIndex};
 use hc_optim::align::umeyama;
-use hc_optim::fit::{FitConfig, fit_head};
+use hc_optim::fit::{FitConfig, ScanLandmarks, fit_head};
 use hc_optim::head::{HeadModel, ProceduralConfig, ProceduralModel};
 use hc_optim::synth::{
     DetailSpec, HairStyle, ParamValues, ScannerConfig, SubjectSpec, SynthConfig, Synthesizer,
@@ -214,7 +214,15 @@ fn fit_recovers_the_parameters_of_a_model_generated_scan() {
         max_scan_samples: 4000,
         ..Default::default()
     };
-    let fit = fit_head(&model, &s.scan.mesh, Some(&s.landmarks), &cfg, &dev, |_| {}).unwrap();
+    let fit = fit_head(
+        &model,
+        &s.scan.mesh,
+        Some(&ScanLandmarks::all_of(&model, &s.landmarks).unwrap()),
+        &cfg,
+        &dev,
+        |_| {},
+    )
+    .unwrap();
     let rms = |a: &[f64], b: &[f64]| {
         (a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>() / a.len() as f64).sqrt()
     };
@@ -269,18 +277,15 @@ fn fit_recovers_the_parameters_of_a_model_generated_scan() {
 fn fit_rejects_mismatched_landmarks() {
     let dev = device();
     let model = ProceduralModel::new(ProceduralConfig::coarse(), &dev).unwrap();
-    let scan = model.template().mesh.clone();
-    let e = fit_head(
-        &model,
-        &scan,
-        Some(&[Vec3::ZERO; 5]),
-        &FitConfig::default(),
-        &dev,
-        |_| {},
-    )
-    .unwrap_err()
-    .to_string();
-    assert!(e.contains("5 landmarks"), "{e}");
+    let e = ScanLandmarks::all_of(&model, &[Vec3::ZERO; 5])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("5 landmarks given"), "{e}");
+    let missing = [None, Some(Vec3::X), None, Some(Vec3::Y), None];
+    let e = ScanLandmarks::for_model(&model, &missing, None)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("5 landmarks given"), "{e}");
 }
 
 #[test]
@@ -321,7 +326,7 @@ fn fit_on_flame_topology_with_a_synthetic_basis() {
     let fit = fit_head(
         &model,
         &s.scan.mesh,
-        Some(&s.landmarks),
+        Some(&ScanLandmarks::all_of(&model, &s.landmarks).unwrap()),
         &fit_cfg,
         &dev,
         |_| {},

@@ -4,7 +4,10 @@
 //!    rest landmarks and the scan's gives rotation R, translation and (optionally) scale
 //!    s. The scan is divided by s (the model has no scale parameter), R initialises the
 //!    global joint's axis-angle and the translation is chosen so the landmark centroids
-//!    agree. Without landmarks the centroids of model and scan are aligned.
+//!    agree. Landmarks may be any subset of the model's, or any points given an embedding
+//!    ([`ScanLandmarks`]). Without landmarks, trimmed ICP from many starting rotations
+//!    finds the rigid pose ([`rigid_initialisation`]) and the fit runs in the frame it
+//!    gives (the model's pose stays near rest; [`HeadFit::frame`] maps back).
 //! 2. **Adam** over identity β, expression ψ, the pose of the chosen joints (global and
 //!    jaw by default) and the translation, in two phases: landmarks only, then landmarks
 //!    plus a robust surface term in both directions:
@@ -30,7 +33,7 @@
 
 use burn::optim::{AdamConfig, Optimizer};
 use burn::tensor::{Device, Tensor};
-use glam::{Mat3, Quat, Vec3};
+use glam::{Quat, Vec3};
 use hc_geom::loss::{FixedSurface, MovingSurface, Reduction, geman_mcclure};
 use hc_geom::spatial::PointIndex;
 use hc_geom::tensor::{floats_to_tensor, points_to_tensor, tensor_to_f64};
@@ -42,8 +45,18 @@ use serde::{Deserialize, Serialize};
 
 use crate::align::{Similarity, umeyama};
 use crate::error::{OptimError, Result};
+use crate::head::model::HIDDEN_REGIONS;
 use crate::head::{HeadModel, HeadParams};
 use crate::synth::ParamValues;
+
+mod rigid_init;
+mod scan_landmarks;
+
+pub use rigid_init::{RigidInit, RigidInitConfig, rigid_initialisation, rotation_angle_between};
+pub use scan_landmarks::{
+    IBUG_INNER_LANDMARKS, IBUG_LANDMARKS, MIN_OBSERVED_LANDMARKS, ScanLandmarks,
+    read_scan_landmarks,
+};
 
 /// Every knob of [`fit_head`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -74,6 +87,8 @@ pub struct FitConfig {
     pub surface_regions: Vec<String>,
     /// Scan samples used by the scan → model term.
     pub max_scan_samples: usize,
+    /// The pose search without landmarks.
+    pub rigid_init: RigidInitConfig,
     pub seed: u64,
 }
 
@@ -95,6 +110,7 @@ impl Default for FitConfig {
             estimate_scale: false,
             surface_regions: Vec::new(),
             max_scan_samples: 8000,
+            rigid_init: RigidInitConfig::default(),
             seed: 0,
         }
     }
@@ -114,13 +130,17 @@ pub struct FitRecord {
 /// The result of [`fit_head`].
 #[derive(Clone, Debug)]
 pub struct HeadFit {
-    /// Fitted parameters (in the model's frame, after dividing the scan by `scale`).
+    /// Fitted parameters, in `frame`.
     pub params: ParamValues,
-    /// The landmark similarity (identity rotation and translation when there were no
-    /// landmarks) and the scale applied to the scan.
+    /// The initial similarity model → scan: from the landmarks, or the ICP pose search.
     pub similarity: Similarity,
+    /// Where the parameters live: the fitted head is `frame` applied to the model at
+    /// `params`. With landmarks only their scale (so the pose is the scan's); without,
+    /// the ICP motion.
+    pub frame: Similarity,
+    /// `frame`'s scale.
     pub scale: f32,
-    /// The fitted coarse head in the scan's frame (× `scale`).
+    /// The fitted coarse head in the scan's frame.
     pub mesh: TriMesh,
     pub history: Vec<FitRecord>,
 }
@@ -130,12 +150,12 @@ const POSE_UNIT: f64 = 0.1;
 const TRANSLATION_UNIT: f64 = 0.01;
 
 /// Fit `model` to a scan: `scan` (a mesh, possibly with no faces: then a point set) and
-/// optional `landmarks` `[L]` matching the model's landmark embedding. Runs on `device`
+/// optional `landmarks` (observed scan points matched to the model's surface). Runs on `device`
 /// (autodiff is enabled on it here). `progress` sees every iteration's record.
 pub fn fit_head(
     model: &dyn HeadModel,
     scan: &TriMesh,
-    landmarks: Option<&[Vec3]>,
+    landmarks: Option<&ScanLandmarks>,
     config: &FitConfig,
     device: &Device,
     mut progress: impl FnMut(&FitRecord),
@@ -155,55 +175,60 @@ pub fn fit_head(
     let dims = model.dims();
     let zero = ParamValues::zeros(dims);
 
-    // 1. Similarity from landmarks.
-    let rest_lmk = match (landmarks, model.landmark_embedding()) {
-        (Some(l), Some(e)) => {
-            if l.len() != e.len() {
-                return Err(OptimError::InvalidArgument(format!(
-                    "{} landmarks given, the model has {}",
-                    l.len(),
-                    e.len()
-                )));
-            }
-            Some(points(model.landmarks(&zero.to_params(&device))?)?)
+    // 1. Similarity from landmarks, or trimmed ICP from many starts without them.
+    let rest = points(model.vertices(&zero.to_params(&device))?)?;
+    let rest_lmk = landmarks
+        .map(|l| l.embedding().points_on(&rest))
+        .transpose()?;
+    // The frame the parameters live in: the landmark similarity's scale (its rotation
+    // goes to the global joint), or the whole ICP motion, so that the model's pose stays
+    // near rest however the scan is oriented (Adam on a large axis-angle is slow).
+    let (similarity, frame) = match (&rest_lmk, landmarks) {
+        (Some(src), Some(l)) => {
+            let s = umeyama(src, l.points(), config.estimate_scale)?;
+            let scale_only = Similarity {
+                rotation: glam::Mat3::IDENTITY,
+                scale: s.scale,
+                translation: Vec3::ZERO,
+            };
+            (s, scale_only)
         }
-        (Some(_), None) => {
-            return Err(OptimError::InvalidArgument(
-                "landmarks given, but the model has no landmark embedding".into(),
-            ));
-        }
-        _ => None,
-    };
-    let similarity = match (&rest_lmk, landmarks) {
-        (Some(src), Some(dst)) => umeyama(src, dst, config.estimate_scale)?,
         _ => {
-            let c = |p: &[Vec3]| p.iter().copied().sum::<Vec3>() / p.len() as f32;
-            Similarity {
-                rotation: Mat3::IDENTITY,
-                scale: 1.0,
-                translation: c(scan.positions()) - c(model.template().mesh.positions()),
-            }
+            // Scanners see the outer surface only: eyeballs and the mouth's inside would
+            // catch scan points and reward poses that put them outside.
+            let outer = model.template().outer_surface(&rest)?;
+            let m = rigid_initialisation(&outer, scan.positions(), &config.rigid_init)?.motion;
+            (m, m)
         }
     };
-    let scale = similarity.scale;
-    let inv = 1.0 / scale;
-    let scan_m = scan.map_positions(|p| p * inv)?;
-    let target: Option<Vec<Vec3>> = landmarks.map(|l| l.iter().map(|p| *p * inv).collect());
+    let scale = frame.scale;
+    let frame_t = frame.rotation.transpose();
+    let to_frame = |p: Vec3| frame_t * (p - frame.translation) / frame.scale;
+    let scan_m = scan.map_positions(to_frame)?;
+    let target: Option<Vec<Vec3>> =
+        landmarks.map(|l| l.points().iter().map(|p| to_frame(*p)).collect());
+    let embedding = landmarks.map(ScanLandmarks::embedding);
 
-    // Initial pose: R on the global joint; translation so the centroids agree.
-    let (axis, angle) = Quat::from_mat3(&similarity.rotation).to_axis_angle();
+    // Initial pose: the similarity's rotation left after the frame on the global joint;
+    // the translation that puts the posed model where the similarity puts it (landmark
+    // centroids, or the whole rest surface).
+    let rotation = frame_t * similarity.rotation;
+    let (axis, angle) = Quat::from_mat3(&rotation).to_axis_angle();
     let mut init = zero.clone();
-    if dims.joints > 0 {
+    if dims.joints > 0 && angle.abs() > 0.0 {
         let aa = axis * angle;
         init.pose[..3].copy_from_slice(&[aa.x as f64, aa.y as f64, aa.z as f64]);
     }
     let rotated = points(model.vertices(&init.to_params(&device))?)?;
-    let (from, to) = match (&target, &rest_lmk) {
-        (Some(t), Some(_)) => (
-            points(model.landmarks(&init.to_params(&device))?)?,
-            t.clone(),
-        ),
-        _ => (rotated, scan_m.positions().to_vec()),
+    let (from, to) = match (&target, &rest_lmk, embedding) {
+        (Some(t), Some(_), Some(e)) => (e.points_on(&rotated)?, t.clone()),
+        _ => {
+            let moved = rest
+                .iter()
+                .map(|p| to_frame(similarity.apply(*p)))
+                .collect();
+            (rotated, moved)
+        }
     };
     let shift = to.iter().copied().sum::<Vec3>() / to.len() as f32
         - from.iter().copied().sum::<Vec3>() / from.len() as f32;
@@ -270,6 +295,7 @@ pub fn fit_head(
     order.truncate(config.max_scan_samples.max(1));
     let samples: Vec<Vec3> = order.iter().map(|&i| scan_m.positions()[i]).collect();
     let moving = MovingSurface::new(&model.template().mesh, &device)?;
+    let nv = model.template().mesh.num_vertices();
     // Which model vertices the surface terms see (all, or the configured regions).
     let region_mask: Option<Vec<bool>> = if config.surface_regions.is_empty() {
         None
@@ -282,14 +308,23 @@ pub fn fit_head(
                 .mask(&names, model.template().mesh.num_vertices())?,
         )
     };
-    let vertex_weights = region_mask.as_ref().map(|m| {
-        floats_to_tensor(
-            m.iter().map(|&b| f64::from(u8::from(b))).collect(),
-            [m.len()],
-            &device,
-            dtype,
-        )
-    });
+    // Model → scan sees the configured regions, never the hidden parts (eyeballs, the
+    // mouth's inside): no scan surface lies in front of them to pull them to.
+    let hidden = model
+        .template()
+        .regions
+        .mask(&visible_names(model, &HIDDEN_REGIONS), nv)?;
+    let vertex_weights = if region_mask.is_none() && !hidden.contains(&true) {
+        None
+    } else {
+        let w = (0..nv)
+            .map(|v| {
+                let on = region_mask.as_ref().is_none_or(|m| m[v]) && !hidden[v];
+                f64::from(u8::from(on))
+            })
+            .collect();
+        Some(floats_to_tensor(w, [nv], &device, dtype))
+    };
     let template_faces = model.template().mesh.faces().to_vec();
     // Weighted mean of the Geman–McClure kernel of squared distances (m²).
     let gm = |d2_m2: Tensor<1>, w: Option<Tensor<1>>| -> Result<Tensor<1>> {
@@ -307,7 +342,6 @@ pub fn fit_head(
     let mut x = floats_to_tensor(x0, [1, width], &device, dtype);
     let total_iters = config.landmark_iterations + config.surface_iterations;
     let mut history = Vec::with_capacity(total_iters);
-    let nv = model.template().mesh.num_vertices();
     for iteration in 0..total_iters {
         let surface_phase = iteration >= config.landmark_iterations;
         let xg = x.clone().require_grad();
@@ -320,8 +354,8 @@ pub fn fit_head(
         };
         let verts = model.vertices(&params)?; // [1, V, 3]
         let mut terms: Vec<(usize, Tensor<1>)> = Vec::new();
-        if let Some(t) = &lmk_target {
-            let l = model.landmarks(&params)?;
+        if let (Some(t), Some(e)) = (&lmk_target, embedding) {
+            let l = e.landmarks(verts.clone());
             let d = (l - t.clone())
                 .powi_scalar(2)
                 .sum_dim(2)
@@ -425,14 +459,24 @@ pub fn fit_head(
     let mesh = model
         .template()
         .mesh
-        .with_positions(fitted.iter().map(|p| *p * scale).collect())?;
+        .with_positions(fitted.iter().map(|p| frame.apply(*p)).collect())?;
     Ok(HeadFit {
         params: ParamValues::from_params(&params)?,
         similarity,
+        frame,
         scale,
         mesh,
         history,
     })
+}
+
+/// Those of `names` that are regions of `model`'s template.
+fn visible_names<'a>(model: &dyn HeadModel, names: &[&'a str]) -> Vec<&'a str> {
+    names
+        .iter()
+        .copied()
+        .filter(|n| model.template().regions.get(n).is_some())
+        .collect()
 }
 
 /// `[1, N, 3]` or `[N, 3]`-shaped float tensor → points.

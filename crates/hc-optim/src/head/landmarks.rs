@@ -73,6 +73,51 @@ impl LandmarkEmbedding {
         &self.barycentrics
     }
 
+    /// The landmarks `indices` (in that order) as an embedding of their own.
+    pub fn subset(&self, indices: &[usize]) -> Result<Self> {
+        let mut faces = Vec::with_capacity(indices.len());
+        let mut barycentrics = Vec::with_capacity(indices.len());
+        let mut corners = Vec::with_capacity(3 * indices.len());
+        for &i in indices {
+            if i >= self.len() {
+                return Err(OptimError::InvalidArgument(format!(
+                    "landmark {i} requested of an embedding with {}",
+                    self.len()
+                )));
+            }
+            faces.push(self.faces[i]);
+            barycentrics.push(self.barycentrics[i]);
+            corners.extend_from_slice(&self.corners[3 * i..3 * i + 3]);
+        }
+        Ok(LandmarkEmbedding {
+            faces,
+            barycentrics,
+            corners,
+        })
+    }
+
+    /// Landmark positions `[L]` on a mesh with vertex positions `positions` (CPU; the
+    /// same barycentric sum as [`LandmarkEmbedding::landmarks`]).
+    pub fn points_on(&self, positions: &[glam::Vec3]) -> Result<Vec<glam::Vec3>> {
+        self.corners
+            .chunks_exact(3)
+            .zip(&self.barycentrics)
+            .map(|(c, b)| {
+                let mut p = glam::DVec3::ZERO;
+                for (&v, &w) in c.iter().zip(b) {
+                    let q = positions.get(v as usize).ok_or_else(|| {
+                        OptimError::InvalidArgument(format!(
+                            "landmark corner {v} is beyond the mesh's {} vertices",
+                            positions.len()
+                        ))
+                    })?;
+                    p += q.as_dvec3() * w;
+                }
+                Ok(p.as_vec3())
+            })
+            .collect()
+    }
+
     /// Landmarks `[B, L, 3]` of vertices `[B, V, 3]` (a gather of the face corners and a
     /// barycentric sum; differentiable w.r.t. the vertices). The barycentrics are
     /// uploaded in the device's default float dtype.

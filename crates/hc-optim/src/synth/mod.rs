@@ -204,7 +204,7 @@ pub struct Synthesizer<'a, M: HeadModel> {
 }
 
 /// Regions that never carry hair or skin detail.
-const UNDISPLACED_REGIONS: [&str; 3] = ["left_eyeball", "right_eyeball", "inner_mouth"];
+const UNDISPLACED_REGIONS: [&str; 3] = crate::head::model::HIDDEN_REGIONS;
 
 /// The similarity that takes `model`'s rest landmarks onto the procedural head's, so
 /// displacement fields written on the procedural head land on the same features of any
