@@ -1,7 +1,8 @@
-//! One latent-inversion step at the peer benchmark config (`../shared/peer/inversion_bench.py`):
-//! the randomly initialised 64², 1-channel StyleGAN2 generator (z = w = 256, 8 mapping layers,
-//! channel_base 4096, channel_max 256), frozen, fixed noise; W+ from `w_avg` (10 000 mapped
-//! z); target G(z) for a random z; a fixed random 30 % mask; masked MSE; Adam lr 0.01.
+//! One latent-inversion step at the benchmark config of the PyTorch reference
+//! `inversion_bench.py` (`docs/benchmarks.md`): the randomly initialised 64², 1-channel
+//! StyleGAN2 generator (z = w = 256, 8 mapping layers, channel_base 4096, channel_max 256),
+//! frozen, fixed noise; W+ from `w_avg` (10 000 mapped z); target G(z) for a random z; a
+//! fixed random 30 % mask; masked MSE; Adam lr 0.01.
 //!
 //! `invert_step`: synthesis forward, masked MSE, backward to the latent, Adam, loss read back
 //! (as the reference's `loss.item()`). Compare with the PyTorch reference on the same machine.

@@ -5,8 +5,9 @@
 //! `register_stage2_step` is the same for stage 2 (offsets along fixed normals);
 //! `register_stage1_step_warm` is stage 1 with warm-started nearest-neighbour searches.
 //!
-//! `cargo bench --bench registration`. Compare with `../shared/peer/registration_bench.py
-//! --variant ckdtree --subdiv 90` (81,002 vertices) run in the same session.
+//! `cargo bench --bench registration`. Compare with the PyTorch + cKDTree reference
+//! `registration_bench.py --variant ckdtree --subdiv 90` (81,002 vertices) run right after it
+//! (`docs/benchmarks.md`).
 
 use std::hint::black_box;
 

@@ -1,4 +1,5 @@
-//! StyleGAN2 training steps at the peer benchmark config (`../shared/peer/stylegan2_bench.py`):
+//! StyleGAN2 training steps at the benchmark config of the PyTorch reference
+//! `stylegan2_bench.py` (`docs/benchmarks.md`):
 //! 64², 1 channel, z = w = 256, 8 mapping layers, channel_base 4096, channel_max 256, batch 8.
 //!
 //! - `sg2_g_step`: z → G (style mixing 0.9, random noise) → D → softplus(−D) → backward → Adam(G).

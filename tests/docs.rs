@@ -143,7 +143,10 @@ fn relative_links_resolve_to_files_and_headings() {
             }
         }
     }
-    assert!(checked > 20, "only {checked} links found: is the parser broken?");
+    assert!(
+        checked > 20,
+        "only {checked} links found: is the parser broken?"
+    );
     assert!(broken.is_empty(), "broken links:\n{}", broken.join("\n"));
 }
 
@@ -152,7 +155,10 @@ fn the_link_checker_sees_links_and_not_code() {
     let text = "See [a](docs/a.md#x) and ![b](b.png \"t\").\n`[c](c.md)`\n```\n[d](d.md)\n```\n";
     let found: Vec<String> = links(text).into_iter().map(|(_, t)| t).collect();
     assert_eq!(found, ["docs/a.md#x", "b.png"]);
-    assert_eq!(slug(" 2. Stage 1: vector offsets"), "2-stage-1-vector-offsets");
+    assert_eq!(
+        slug(" 2. Stage 1: vector offsets"),
+        "2-stage-1-vector-offsets"
+    );
     assert_eq!(
         slug(" Synthetic datasets (`synth`)"),
         "synthetic-datasets-synth"
@@ -161,7 +167,13 @@ fn the_link_checker_sees_links_and_not_code() {
 
 #[test]
 fn no_document_points_outside_the_repository() {
-    let outside = ["../shared", "shared/notes", "shared/peer", "DESIGN.md", "headcraft-reference"];
+    let outside = [
+        "../shared",
+        "shared/notes",
+        "shared/peer",
+        "DESIGN.md",
+        "headcraft-reference",
+    ];
     let mut found = Vec::new();
     for doc in documents() {
         for (n, line) in read(&doc).lines().enumerate() {
@@ -172,7 +184,11 @@ fn no_document_points_outside_the_repository() {
             }
         }
     }
-    assert!(found.is_empty(), "references outside the repository:\n{}", found.join("\n"));
+    assert!(
+        found.is_empty(),
+        "references outside the repository:\n{}",
+        found.join("\n")
+    );
 }
 
 /// Long flags of every leaf command, keyed by its path (`uv bake`), from the clap definitions.

@@ -1,5 +1,5 @@
-//! Architecture configuration. Defaults are HeadCraft's released generator (§5 of the
-//! reference notes: 256², 6 channels, z = w = 512, 4 mapping layers, channel_base 16384,
+//! Architecture configuration. Defaults are HeadCraft's released generator (`docs/method.md`
+//! §5: 256², 6 channels, z = w = 512, 4 mapping layers, channel_base 16384,
 //! channel_max 512); [`GeneratorConfig::benchmark`] is the peer PyTorch benchmark config.
 
 use burn::config::Config;
@@ -82,7 +82,7 @@ fn check_common(resolution: usize, channels: usize, base: usize, max: usize) -> 
 }
 
 impl GeneratorConfig {
-    /// The peer benchmark config (`../shared/peer/stylegan2_params.json`): 64², 1 channel,
+    /// The peer benchmark config (its parameter counts: `crates/hc-gan/tests/data/stylegan2_params.json`): 64², 1 channel,
     /// z = w = 256, 8 mapping layers, channel_base 4096, channel_max 256, and no activation
     /// clamp — the reference network (`stylegan2_model.py`, config F) does not clamp, so the
     /// benchmarks time the same computation.

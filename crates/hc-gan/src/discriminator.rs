@@ -5,7 +5,7 @@
 //! Besides the forward pass, [`Discriminator::input_gradient`] writes `∇ₓ Σ D(x)` as its own
 //! graph of first-order operations (transposed convolutions, masks, transposes), so that an
 //! ordinary backward pass through it gives the exact θ-gradient of the R1 penalty while D
-//! stays a normal `Module` (see `../shared/notes/burn-0.22.md`, "Second order").
+//! stays a normal `Module`: burn has no double backward (see `ARCHITECTURE.md`).
 
 use burn::module::Module;
 use burn::tensor::{Device, Tensor};

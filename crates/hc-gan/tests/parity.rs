@@ -1,5 +1,5 @@
-//! Architecture parity with the PyTorch reference (`../shared/peer/stylegan2_params.json`,
-//! copied into `tests/data/` so a clone without ../shared still checks it): every trainable
+//! Architecture parity with the PyTorch reference network, whose per-block parameter counts
+//! are in `tests/data/stylegan2_params.json`: every trainable
 //! tensor of G and D has the reference's name and element count, and the totals agree.
 
 use std::collections::BTreeMap;

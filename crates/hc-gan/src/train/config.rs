@@ -1,4 +1,4 @@
-//! Training hyper-parameters (StyleGAN2 config F as HeadCraft trained it; reference notes §5).
+//! Training hyper-parameters (StyleGAN2 config F as HeadCraft trained it; `docs/method.md` §5).
 
 use burn::config::Config;
 

@@ -13,7 +13,7 @@
 //! flows into `y_ν(i)` — the gradient of `min_j ‖x_i − y_j‖²` away from ties, identical to
 //! PyTorch3D's `knn_points` backward.
 //!
-//! **Pruning** (HeadCraft's Chamfer, `headcraft-reference.md` §2): a pair is kept when
+//! **Pruning** (HeadCraft's Chamfer, `docs/method.md` §2): a pair is kept when
 //! `d_i² < max_dist2` and `1 − |cos| < max_normal_deviation`; pruned pairs contribute
 //! neither to the sum nor to the count of the mean. Pruning is a hard decision made on the
 //! current values (no gradient through the decision).

@@ -55,7 +55,7 @@ impl MeshEdges {
 /// `Σ_{(i,j) ∈ {(0,1),(1,2),(2,0)}} (1/F) Σ_f ‖D_{f_j} − D_{f_i}‖²`, i.e. for each of the three
 /// vertex pairs of every face the mean over faces of the squared difference, summed over the
 /// three pairs (interior edges count twice). HeadCraft stage 1 (Sevastopolsky et al. 2025,
-/// see `headcraft-reference.md` §2); not PyTorch3D's `mesh_edge_loss`.
+/// see `docs/method.md` §2); not PyTorch3D's `mesh_edge_loss`.
 ///
 /// `reduction`: `None` → per-face `Σ_pairs ‖·‖²` `[F]`; `Mean` → the HeadCraft value `[1]`;
 /// `Sum` → `[1]`. Smooth everywhere (no square root).

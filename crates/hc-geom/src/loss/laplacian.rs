@@ -9,7 +9,7 @@ use crate::error::Result;
 
 /// HeadCraft's Laplacian term on offsets `D` (`[V, 3]`): the uniform Laplacian `L = D⁻¹A − I`
 /// applied to `D`, per-vertex L2 norm `‖(L D)_i‖ · 1/V`, then the L2 norm over vertices:
-/// `sqrt(Σ_i (‖(L D)_i‖ / V)²) = ‖L D‖_F / V` (HeadCraft stage 1, `headcraft-reference.md` §2).
+/// `sqrt(Σ_i (‖(L D)_i‖ / V)²) = ‖L D‖_F / V` (HeadCraft stage 1, `docs/method.md` §2).
 ///
 /// Computed as `sqrt(‖L D‖_F² + eps²) / V` so the gradient is finite when `L D = 0`
 /// (e.g. at `D = 0`, the usual initialisation); pick `eps` well below the expected

@@ -2,7 +2,7 @@
 //!
 //! `map[c, texel] = Σ_k λ_k · values[vertex_k, c]` over the face covering the texel centre
 //! ([`crate::uv::rasterise`]), then islands are padded ([`crate::uv::pad_islands`]). The
-//! HeadCraft offset map (reference §4) is `render(registered) − render(template)`; by
+//! HeadCraft offset map (`docs/method.md` §4) is `render(registered) − render(template)`; by
 //! linearity that is the bake of the per-vertex offsets `registered − template`.
 
 use glam::Vec2;

@@ -1,6 +1,6 @@
-//! UV layouts, baking and sampling: the HeadCraft UV pipeline (reference §4).
+//! UV layouts, baking and sampling: the HeadCraft UV pipeline (`docs/method.md` §4).
 //!
-//! Conventions (see `DESIGN.md`): UVs are per face corner, u right, v up, in `[0, 1]`;
+//! Conventions (`docs/formats.md`, "UV maps"): UVs are per face corner, u right, v up, in `[0, 1]`;
 //! texel `(row, col)` has its centre at `u = (col + ½)/W`, `v = 1 − (row + ½)/H`, so
 //! texel row = `(1 − v)·H`. Maps are `[C, H, W]` row-major f32 ([`UvMap`]).
 //!

@@ -1,7 +1,7 @@
 //! Layout transfer: UVs of a dense (subdivided) mesh in any layout of its coarse template.
 //!
 //! Every corner of a dense face is a point of some coarse face with barycentrics `λ`; its
-//! UV in a coarse layout `U` is `Σ_k λ_k U[f][k]` (HeadCraft reference §4: the official
+//! UV in a coarse layout `U` is `Σ_k λ_k U[f][k]` (`docs/method.md` §4: the official
 //! baking derives its custom-layout dense UVs this way). Two routes give `(f, λ)`:
 //!
 //! - [`subdivide_with_parents`]: exact, from the subdivision itself. Each dense face lies

@@ -6,7 +6,7 @@ use hc_geom::uv::{UvLayout, UvMap, from_training_sample, resize, sample_vertex_v
 use crate::error::{OptimError, Result};
 
 /// One `[3, R, R]` map from a generated one: a `[6, S, S]` training sample has its halves
-/// put side by side (face left, scalp right) and is resized to `res × res` (reference §6);
+/// put side by side (face left, scalp right) and is resized to `res × res` (`docs/method.md` §6);
 /// a 3-channel map is returned as it is.
 pub fn reassemble_map(map: &UvMap, res: usize) -> Result<UvMap> {
     match map.channels() {

@@ -1,5 +1,5 @@
 //! Detailed, animatable heads from UV offset maps (HeadCraft §3.3 and the official
-//! post-processing, reference notes §1 and §6).
+//! post-processing, `docs/method.md` §1 and §6).
 //!
 //! - [`dense`]: the dense template of any coarse head (subdivision, transferred layout,
 //!   carried regions) and the re-derivation of dense vertices for a posed or re-shaped

@@ -1,5 +1,5 @@
 //! Every knob of the two-stage registration, defaulting to the paper and the official code
-//! (`headcraft-reference.md` §2–3), serialisable as TOML beside each output.
+//! (`docs/method.md` §2–3), serialisable as TOML beside each output.
 
 use serde::{Deserialize, Serialize};
 
