@@ -242,7 +242,7 @@ fn closest_points(c: &mut Criterion) {
         b.iter(|| pool.install(|| black_box(index.raycast_batch(black_box(&rays), f32::INFINITY))))
     });
 
-    // The configuration: 100K points near the level-2 FLAME template (~80K vertices).
+    // The registration's configuration: 100K points near the level-2 FLAME template (~80K vertices).
     if let Some(flame) = flame_template()
         .and_then(|m| hc_geom::subdiv::butterfly_uniform(&m, 2).ok())
         .map(|s| s.mesh)

@@ -75,22 +75,14 @@ fn generated(g: &hc_gan::Generator, n: usize, seed: u64) -> Vec<Vec<f64>> {
 
 /// MMD² learning check: 450 steps of a 16-channel generator on 16² blobs.
 ///
-/// Why the first version failed (MMD² 0.01624 trained vs 0.01615 untrained): the Gaussian
-/// kernel's bandwidth was 1 while squared distances between the 64 features of distinct
-/// maps are ~10–40, so every cross kernel value was ≈ 0 and MMD² could not tell
-/// generators apart (measured here with bandwidth 1: untrained 2.4e-2, trained 1.9e-2).
-/// The bandwidth is now the median heuristic on the held-out reals (5.85), and the test
-/// first shows the metric sees a 0.3σ shift of the real maps. Measured (seed 3): MMD²
-/// untrained 3.92e-1, trained (EMA) 3.65e-2, PCA(16) 1.31e-3, data vs data −1.2e-3,
-/// shifted data 2.74e-2. The EMA ramps up (ADA's `ema_rampup` 0.05): config F's fixed
-/// 0.995 would still hold 0.995³⁰⁰ = 22 % of the initial weights after 300 steps.
-/// Seeds 4 and 5 gave trained/untrained ratios 0.18 and 0.15 (seed 3: 0.093). Cheaper
-/// variants were measured and are not reliable enough: 150 or 200 steps (ratio 0.26, 0.40),
-/// 12 channels (0.16, 0.24, 0.14 for seeds 3–5), 8 channels (0.250; 0.23 at 450 steps).
-/// Those numbers were for Box–Muller normal draws. With `rand_distr`'s (other streams for
-/// the initial weights, latents and noise) 300 steps gave ratios 0.29, 0.41, 0.20 for
-/// seeds 3–5 (seed 3: untrained 2.52e-1, trained 7.28e-2), 450 steps 0.110, 0.101, 0.047
-/// (seed 3: trained 2.77e-2): hence 450.
+/// The kernel's bandwidth is the median heuristic on the held-out reals (5.85): squared
+/// distances between the 64 features of distinct maps are ~10–40, so a bandwidth of 1 would
+/// make every cross kernel value ≈ 0 and MMD² blind to the generator. The test first shows
+/// that the metric sees a 0.3σ shift of the real maps. The EMA ramps up (ADA's `ema_rampup`
+/// 0.05): config F's fixed 0.995 would still hold 0.995³⁰⁰ = 22 % of the initial weights
+/// after 300 steps. Measured trained/untrained ratios for seeds 3–5: 0.110, 0.101, 0.047 at
+/// 450 steps (seed 3: untrained 2.52e-1, trained 2.77e-2), against 0.29, 0.41, 0.20 at 300
+/// steps and worse with fewer channels: hence 450 steps and 16 channels.
 #[test]
 fn short_run_lowers_mmd_well_below_the_untrained_generator() {
     let (res, steps) = (16usize, 450u64);

@@ -125,7 +125,7 @@ fn trained_generator(d: &Device) -> Generator {
     g
 }
 
-/// The issue-9 check on a trained generator (the committed fixture: 16², 3 channels,
+/// Recovery of known latents on a trained generator (the committed fixture: 16², 3 channels,
 /// trained by hc-gan's `Trainer` on smooth random blobs). First: it really is trained
 /// (random-feature MMD² to held-out blobs far below the untrained generator's of the same
 /// seed). Then maps it generates from two known latents are inverted from all texels and
