@@ -136,10 +136,10 @@ fn relative_links_resolve_to_files_and_headings() {
             if !inside {
                 broken.push(format!("{shown} (outside the repository)"));
             }
-            if let Some(anchor) = anchor {
-                if !anchors(&read(&path)).contains(anchor) {
-                    broken.push(format!("{shown} (no heading with this anchor)"));
-                }
+            if let Some(anchor) = anchor
+                && !anchors(&read(&path)).contains(anchor)
+            {
+                broken.push(format!("{shown} (no heading with this anchor)"));
             }
         }
     }
