@@ -9,6 +9,9 @@
 //!   sets in parallel (rayon).
 //! * [`coverage`]: MMD, COV and 1-NNA from Chamfer matrices.
 //! * [`jsd`]: sparse (hash-map) occupancy grids and their Jensen–Shannon divergence.
+//! * [`surface_error`]: one result surface against a reference: accuracy (result →
+//!   reference), completeness (reference → result) and normal angles; scan → result
+//!   distances over the covered region when there is no reference.
 //! * [`evaluate`]: a [`ReferenceSet`] built once (its clouds, indices and self-distances)
 //!   that scores any number of generated sets.
 
@@ -17,6 +20,7 @@ pub mod cloud;
 pub mod coverage;
 pub mod evaluate;
 pub mod jsd;
+pub mod surface_error;
 
 pub use chamfer_matrix::{
     DistanceMatrix, IndexedCloud, chamfer_cd, pairwise_chamfer, self_chamfer,
@@ -27,3 +31,7 @@ pub use cloud::{
 pub use coverage::{coverage, minimum_matching_distance, one_nn_accuracy};
 pub use evaluate::{MetricOptions, ReferenceSet, SetMetrics, SetScore};
 pub use jsd::{GridBox, OccupancyGrid, jensen_shannon_divergence, occupancy_jsd};
+pub use surface_error::{
+    CoveredDistance, DistanceStats, ReferenceSurface, TwoWayError, covered_scan_distance,
+    point_to_surface_distances, two_way_error,
+};
