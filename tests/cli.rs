@@ -219,15 +219,14 @@ fn demo_runs_the_pipeline_and_its_report_links_resolve() {
     for scan in s["registration"]["scans"].as_array().unwrap() {
         assert_eq!(scan["status"], "ok");
         let e = &scan["error_mm"];
-        let (e0, e1) = (
-            e["initial"].as_f64().unwrap(),
-            e["stage1"].as_f64().unwrap(),
-        );
+        let mean = |stage: &str, way: &str| e[stage]["truth"][way]["mean"].as_f64().unwrap();
+        let (e0, e1) = (mean("initial", "accuracy"), mean("stage1", "accuracy"));
         assert!(
             e1 < e0,
             "stage 1 must approach the ground truth: {e0} -> {e1}"
         );
-        assert!(e["stage2"].as_f64().unwrap().is_finite());
+        assert!(mean("stage2", "accuracy").is_finite());
+        assert!(mean("stage2", "completeness").is_finite());
     }
     assert_eq!(s["gan"]["steps"], 4);
     for method in ["ours", "pca", "template"] {

@@ -114,12 +114,30 @@ fn registers_a_dataset_a_bad_scan_fails_alone_and_resume_skips_finished_scans() 
         }
         assert_eq!(scan["status"], "ok", "{scan}");
         let e = &scan["error_mm"];
+        let truth =
+            |stage: &str, way: &str, stat: &str| e[stage]["truth"][way][stat].as_f64().unwrap();
         let (e0, e1, e2) = (
-            e["initial"].as_f64().unwrap(),
-            e["stage1"].as_f64().unwrap(),
-            e["stage2"].as_f64().unwrap(),
+            truth("initial", "accuracy", "mean"),
+            truth("stage1", "accuracy", "mean"),
+            truth("stage2", "accuracy", "mean"),
         );
         assert!(e1 < 0.8 * e0 && e2 < e1, "{id}: {e0} -> {e1} -> {e2}");
+        let (c0, c2) = (
+            truth("initial", "completeness", "mean"),
+            truth("stage2", "completeness", "mean"),
+        );
+        assert!(c2 < 0.8 * c0, "{id}: completeness {c0} -> {c2}");
+        assert!(truth("stage2", "accuracy", "median") <= truth("stage2", "accuracy", "p90"));
+        let angle = |stage: &str| e[stage]["truth"]["normal_angle_deg"].as_f64().unwrap();
+        assert!(angle("stage2") < angle("initial"), "{id}: normals {e}");
+        // The scan itself: covered everywhere (a closed template), closer after stage 2.
+        let scan_median = |stage: &str| e[stage]["scan"]["stats"]["median"].as_f64().unwrap();
+        assert!(scan_median("stage2") < scan_median("initial"), "{id}: {e}");
+        assert!(e["stage2"]["scan"]["covered_fraction"].as_f64().unwrap() > 0.99);
+        // A clean scan passes the preparation untouched.
+        let c = &scan["scan_cleanup"];
+        assert_eq!(c["input_vertices"], c["output_vertices"], "{c}");
+        assert_eq!(c["input_faces"], c["output_faces"], "{c}");
         assert_eq!(scan["max_frozen_offset"].as_f64().unwrap(), 0.0);
         assert!(scan["flipped_face_fraction"].as_f64().unwrap() < 1e-3);
         for file in headcraft::pipeline::register::SCAN_OUTPUTS {
@@ -301,4 +319,126 @@ fn flame_uv_masks_freeze_the_face_and_the_map_is_baked_in_the_custom_layout() {
     let map =
         hc_geom::uv::read_map(out.join("s/e/offset_map.npy"), hc_geom::uv::WORKING_UNITS).unwrap();
     assert_eq!(map.shape(), [3, 256, 256]);
+}
+
+/// An ASCII PLY of `positions` and `faces` written as given (faces may repeat a vertex,
+/// which no `TriMesh` holds).
+fn write_raw_ply(path: &Path, positions: &[glam::Vec3], faces: &[[u32; 3]]) {
+    let mut t = format!(
+        "ply\nformat ascii 1.0\nelement vertex {}\nproperty float x\nproperty float y\n\
+         property float z\nelement face {}\nproperty list uchar int vertex_indices\nend_header\n",
+        positions.len(),
+        faces.len()
+    );
+    for p in positions {
+        t += &format!("{} {} {}\n", p.x, p.y, p.z);
+    }
+    for f in faces {
+        t += &format!("3 {} {} {}\n", f[0], f[1], f[2]);
+    }
+    std::fs::write(path, t).unwrap();
+}
+
+/// A messy scan (62 isolated vertices, a floater, a face repeating a vertex, a fin on an
+/// edge) is cleaned and registered, and `result.json` counts what was removed; with
+/// `--no-scan-cleanup` the same scan cannot be read as a mesh. A point cloud without
+/// normals registers with estimated ones.
+#[test]
+fn messy_scans_are_cleaned_before_registration() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let coarse = icosphere(2).map_positions(|p| p.normalize() * 0.1).unwrap();
+    let clean = bumpy(4);
+    let (mut p, mut f) = (clean.positions().to_vec(), clean.faces().to_vec());
+    p.extend((0..62).map(|k| glam::Vec3::new(0.3 + k as f32 * 1e-3, 0.3, 0.3)));
+    let floater = icosphere(0);
+    let base = p.len() as u32;
+    p.extend(
+        floater
+            .positions()
+            .iter()
+            .map(|q| *q * 0.002 + glam::Vec3::X * 0.2),
+    );
+    f.extend(floater.faces().iter().map(|t| t.map(|i| i + base)));
+    f.push([0, 0, 1]);
+    let [a, b, c] = f[5];
+    p.push((p[a as usize] + p[b as usize]) * 0.5 * 1.01);
+    f.push([a, b, p.len() as u32 - 1]);
+    let _ = c;
+    for (subject, scan) in [("messy", true), ("cloud", false)] {
+        let d = data.join(subject).join("e0");
+        std::fs::create_dir_all(&d).unwrap();
+        write_ply(
+            d.join("flame.ply"),
+            &coarse,
+            PlyEncoding::BinaryLittleEndian,
+        )
+        .unwrap();
+        if scan {
+            write_raw_ply(&d.join("scan.ply"), &p, &f);
+        } else {
+            write_raw_ply(&d.join("scan.ply"), clean.positions(), &[]);
+        }
+    }
+    let run = |out: &Path, extra: &[&str]| {
+        let mut a = vec![
+            "register",
+            "--data",
+            data.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--stage1-iterations",
+            "20",
+            "--stage2-iterations",
+            "10",
+            "--json",
+        ];
+        a.extend(extra);
+        headcraft(&a)
+    };
+    let out = dir.path().join("out");
+    let r = run(&out, &[]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let result = |id: &str| -> serde_json::Value {
+        let text = std::fs::read_to_string(out.join(id).join("result.json")).unwrap();
+        serde_json::from_str(&text).unwrap()
+    };
+    let messy = result("messy/e0");
+    let c = &messy["scan_cleanup"];
+    assert_eq!(c["isolated_vertices"], 62, "{c}");
+    assert_eq!(c["repeated_index_faces"], 1, "{c}");
+    assert_eq!(c["non_manifold_faces"], 1, "{c}");
+    assert_eq!(c["small_components"], 1, "{c}");
+    assert_eq!(c["small_component_faces"], 20, "{c}");
+    assert_eq!(c["output_vertices"], clean.num_vertices(), "{c}");
+    assert_eq!(c["output_faces"], clean.num_faces(), "{c}");
+    assert!(
+        messy["error_mm"]["stage2"]["scan"]["stats"]["median"]
+            .as_f64()
+            .unwrap()
+            < 5.0
+    );
+    assert!(
+        messy["error_mm"]["initial"].get("truth").is_none(),
+        "no ground truth"
+    );
+    let cloud = result("cloud/e0");
+    assert_eq!(cloud["scan_cleanup"]["estimated_normals"], true);
+    assert_eq!(cloud["status"], "ok");
+
+    let raw = run(&dir.path().join("raw"), &["--no-scan-cleanup"]);
+    assert!(!raw.status.success());
+    assert_ne!(raw.status.code(), Some(101));
+    let s: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("raw/summary.json")).unwrap(),
+    )
+    .unwrap();
+    for scan in s["scans"].as_array().unwrap() {
+        assert_eq!(scan["status"], "failed", "{scan}");
+        assert!(scan.get("scan_cleanup").is_none());
+        assert!(
+            scan["message"].as_str().unwrap().contains("scan.ply"),
+            "{scan}"
+        );
+    }
 }

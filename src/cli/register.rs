@@ -8,7 +8,9 @@ use hc_optim::register::{DataTerm, NormalOffsets, RegistrationConfig, Stages};
 
 use super::Report;
 use crate::pipeline::dataset::Shard;
-use crate::pipeline::register::{DatasetSummary, RegisterOptions, StageMasks, register_dataset};
+use crate::pipeline::register::{
+    DatasetSummary, RegisterOptions, StageError, StageMasks, register_dataset,
+};
 
 #[derive(Debug, Args)]
 pub struct RegisterArgs {
@@ -78,6 +80,10 @@ pub struct RegisterArgs {
     /// Offset-map resolution (official: 1024).
     #[arg(long)]
     pub map_resolution: Option<usize>,
+    /// Register the scans as they are: no welding, face or outlier removal, no estimated
+    /// normals (see `scan_cleanup` in the config for the single steps).
+    #[arg(long)]
+    pub no_scan_cleanup: bool,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
@@ -110,8 +116,12 @@ impl RegisterArgs {
             Some(path) => {
                 let text = std::fs::read_to_string(path)
                     .with_context(|| format!("reading {}", path.display()))?;
-                toml::from_str::<RegisterOptions>(&text)
-                    .with_context(|| format!("{}: not a registration config", path.display()))?
+                let o = toml::from_str::<RegisterOptions>(&text)
+                    .with_context(|| format!("{}: not a registration config", path.display()))?;
+                o.scan_cleanup
+                    .validate()
+                    .with_context(|| format!("{}: scan_cleanup", path.display()))?;
+                o
             }
             None => RegisterOptions::default(),
         };
@@ -145,6 +155,10 @@ impl RegisterArgs {
         if let Some(s) = self.input_scale {
             o.input_scale = s;
         }
+        if self.no_scan_cleanup {
+            o.clean_scans = false;
+        }
+
         if let (Some(stage1), Some(stage2), Some(layout)) =
             (&self.stage1_mask, &self.stage2_mask, &self.mask_layout)
         {
@@ -187,15 +201,19 @@ impl RegisterArgs {
 
 impl Report for DatasetSummary {
     fn text(&self) -> String {
-        let mut t = format!(
-            "{:<28} {:>8} {:>9} {:>11} {:>11} {:>11}\n",
-            "scan", "status", "seconds", "initial mm", "stage1 mm", "stage2 mm"
+        let mut t = String::from(
+            "error mm: accuracy/completeness means against the ground truth, or ~ the median \
+             scan-to-registration distance without one\n",
         );
-        let mm = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3}"));
+        t += &format!(
+            "{:<28} {:>8} {:>9} {:>15} {:>15} {:>15}\n",
+            "scan", "status", "seconds", "initial", "stage1", "stage2"
+        );
+        let mm = |v: Option<StageError>| v.map_or("-".to_string(), |v| v.brief());
         for s in &self.scans {
             let e = s.error_mm;
             t += &format!(
-                "{:<28} {:>8} {:>9.1} {:>11} {:>11} {:>11}\n",
+                "{:<28} {:>8} {:>9.1} {:>15} {:>15} {:>15}\n",
                 format!("{}/{}", s.subject, s.expression),
                 s.status,
                 s.seconds,

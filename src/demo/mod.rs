@@ -252,12 +252,12 @@ impl crate::cli::Report for DemoSummary {
         for s in &self.registration.scans {
             if let Some(e) = s.error_mm {
                 t += &format!(
-                    "  {}/{}: error to ground truth {:.2} mm -> {:.2} mm (stage 1) -> {:.2} mm (stage 2)\n",
+                    "  {}/{}: error to ground truth (accuracy/completeness mm) {} -> {} (stage 1) -> {} (stage 2)\n",
                     s.subject,
                     s.expression,
-                    e.initial,
-                    e.stage1.unwrap_or(f64::NAN),
-                    e.stage2.unwrap_or(f64::NAN)
+                    e.initial.brief(),
+                    e.stage1.map_or("-".into(), |e| e.brief()),
+                    e.stage2.map_or("-".into(), |e| e.brief()),
                 );
             }
         }

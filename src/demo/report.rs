@@ -41,11 +41,14 @@ pub fn write_index(out: &Path, summary: &DemoSummary) -> anyhow::Result<Vec<Stri
         summary.seconds
     )?;
 
-    h += "<h2>Registration</h2>\n<p>Mean distance from the registered template to the \
-          ground-truth displaced head (mm, FLAME scale).</p>\n<table><tr><th>scan</th>\
+    h += "<h2>Registration</h2>\n<p>Mean distances to the ground-truth displaced head \
+          (mm, FLAME scale): accuracy (registered template → truth) / completeness (truth → \
+          registered template).</p>\n<table><tr><th>scan</th>\
           <th>status</th><th>seconds</th><th>initial</th><th>stage 1</th><th>stage 2</th>\
           <th>flipped faces</th></tr>\n";
-    let mm = |v: Option<f64>| v.map_or("–".into(), |v| format!("{v:.3}"));
+    let mm = |v: Option<crate::pipeline::register::StageError>| {
+        v.map_or("–".into(), |v| v.brief().replace('/', " / "))
+    };
     for s in &summary.registration.scans {
         let e = s.error_mm;
         writeln!(

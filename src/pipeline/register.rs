@@ -13,11 +13,16 @@ use anyhow::{Context, bail};
 use glam::Vec3;
 use hc_geom::TriMesh;
 use hc_geom::io::{
-    Image, PlyEncoding, read_mesh, read_png, read_point_cloud, write_npy, write_ply, write_png,
+    Image, PlyEncoding, read_mesh, read_mesh_soup, read_png, read_point_cloud, write_npy,
+    write_ply, write_png,
 };
-use hc_geom::mesh::{VertexRegions, face_normals};
+use hc_geom::mesh::{
+    CleanupReport, ScanCleanup, VertexRegions, face_normals, prepare_points, prepare_soup,
+};
+use hc_geom::metrics::{
+    CoveredDistance, ReferenceSurface, TwoWayError, covered_scan_distance, two_way_error,
+};
 use hc_geom::render::{OrthoView, render_shaded_views};
-use hc_geom::spatial::MeshIndex;
 use hc_geom::subdiv::SubdivisionParams;
 use hc_geom::uv::{
     BakeOptions, UvLayout, WORKING_UNITS, bake_offset_map, preview_map, read_layout_npy,
@@ -75,6 +80,25 @@ pub struct RegisterOptions {
     pub map_padding: u32,
     /// Side of the 6-channel training sample (official: 256).
     pub training_size: usize,
+    /// Clean each scan before registering it ([`prepare_soup`], [`prepare_points`]; a
+    /// point cloud without normals gets estimated ones). Off: `--no-scan-cleanup`.
+    #[serde(default = "yes")]
+    pub clean_scans: bool,
+    /// The cleanup steps and thresholds.
+    #[serde(default)]
+    pub scan_cleanup: ScanCleanup,
+    /// Scan points farther than this (mm, FLAME scale) from the registration count as
+    /// not covered by it in [`StageError::scan`].
+    #[serde(default = "default_coverage_cap_mm")]
+    pub coverage_cap_mm: f64,
+}
+
+fn yes() -> bool {
+    true
+}
+
+fn default_coverage_cap_mm() -> f64 {
+    10.0
 }
 
 impl Default for RegisterOptions {
@@ -88,17 +112,48 @@ impl Default for RegisterOptions {
             map_resolution: 1024,
             map_padding: 8,
             training_size: 256,
+            clean_scans: true,
+            scan_cleanup: ScanCleanup::default(),
+            coverage_cap_mm: default_coverage_cap_mm(),
         }
     }
 }
 
-/// Mean distance (mm, FLAME scale) from the registration's vertices to the ground-truth
-/// displaced surface (`gt_dense.ply`, as `headcraft synth` writes it).
+/// The error of the template before registration and after each stage (mm, FLAME scale).
 #[derive(Clone, Copy, Debug, Serialize, Deserialize)]
 pub struct ErrorMm {
-    pub initial: f64,
-    pub stage1: Option<f64>,
-    pub stage2: Option<f64>,
+    pub initial: StageError,
+    pub stage1: Option<StageError>,
+    pub stage2: Option<StageError>,
+}
+
+/// One registration's error against the ground truth, when there is one, and against
+/// the scan (mm, FLAME scale).
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
+pub struct StageError {
+    /// Against the ground-truth displaced surface (`gt_dense.ply` beside the scan, as
+    /// `headcraft synth` writes it): accuracy (registration vertices → truth),
+    /// completeness (truth vertices → registration), mean, median and p90, and the mean
+    /// angle between the registration's vertex normals and the truth's at the closest
+    /// points ([`two_way_error`]).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub truth: Option<TwoWayError>,
+    /// Cleaned scan points → registration over the region the registration covers: points
+    /// whose closest registration point is on no boundary of it and at most
+    /// [`RegisterOptions::coverage_cap_mm`] away ([`covered_scan_distance`]).
+    pub scan: CoveredDistance,
+}
+
+impl StageError {
+    /// Accuracy and completeness means as `a/c`, or `~m` (the scan → registration median)
+    /// without ground truth.
+    pub fn brief(&self) -> String {
+        match (&self.truth, &self.scan.stats) {
+            (Some(t), _) => format!("{:.3}/{:.3}", t.accuracy.mean, t.completeness.mean),
+            (None, Some(s)) => format!("~{:.3}", s.median),
+            (None, None) => "-".into(),
+        }
+    }
 }
 
 /// One scan's line in `summary.json` (also `result.json` in its output folder).
@@ -128,6 +183,9 @@ pub struct ScanReport {
     pub max_frozen_offset: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub error_mm: Option<ErrorMm>,
+    /// What scan preparation removed (absent with `--no-scan-cleanup`).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub scan_cleanup: Option<CleanupReport>,
 }
 
 /// The files every finished scan folder holds.
@@ -163,7 +221,8 @@ pub fn register_scan(
     let start = Instant::now();
     let to_metres = 1.0 / options.input_scale;
     let coarse = read_mesh(entry.dir.join("flame.ply"))?.map_positions(|p| p * to_metres)?;
-    let scan = read_scan(&entry.dir.join("scan.ply"), to_metres)?;
+    let cleanup = options.clean_scans.then_some(&options.scan_cleanup);
+    let (scan, scan_cleanup) = read_scan(&entry.dir.join("scan.ply"), to_metres, cleanup)?;
     let s = options.registration.working_scale;
     let (dense, parents) =
         subdivide_with_parents(&coarse.map_positions(|p| p * s)?, &options.subdivision)
@@ -193,25 +252,40 @@ pub fn register_scan(
     let result = registration.run(&mut progress)?;
 
     let gt = entry.dir.join("gt_dense.ply");
-    let error_mm = if gt.is_file() {
-        let index = MeshIndex::build(&read_mesh(&gt)?.map_positions(|p| p * to_metres)?)?;
-        let err = |offsets: &[Vec3]| -> f64 {
-            let pts: Vec<Vec3> = template
-                .positions()
-                .iter()
-                .zip(offsets)
-                .map(|(p, d)| *p + *d)
-                .collect();
-            mean_distance_mm(&index, &pts)
-        };
-        Some(ErrorMm {
-            initial: mean_distance_mm(&index, template.positions()),
-            stage1: result.stage1.as_ref().map(|r| err(&r.offsets)),
-            stage2: result.stage2.as_ref().map(|r| err(&r.offsets)),
-        })
+    let truth = if gt.is_file() {
+        let mesh = read_mesh(&gt)?.map_positions(|p| p * to_metres)?;
+        Some(ReferenceSurface::new(mesh).with_context(|| format!("{}", gt.display()))?)
     } else {
         None
     };
+    let stage_error = |offsets: &[Vec3]| -> anyhow::Result<StageError> {
+        let moved = template
+            .positions()
+            .iter()
+            .zip(offsets)
+            .map(|(p, d)| *p + *d);
+        let mesh = template.with_positions(moved.collect())?;
+        let truth = match &truth {
+            Some(t) => Some(two_way_error(&mesh, t)?.scaled(1000.0)),
+            None => None,
+        };
+        let cap = options.coverage_cap_mm / 1000.0;
+        let scan = covered_scan_distance(&scan.points, &mesh, cap)?.scaled(1000.0);
+        Ok(StageError { truth, scan })
+    };
+    let error_mm = Some(ErrorMm {
+        initial: stage_error(&vec![Vec3::ZERO; template.num_vertices()])?,
+        stage1: result
+            .stage1
+            .as_ref()
+            .map(|r| stage_error(&r.offsets))
+            .transpose()?,
+        stage2: result
+            .stage2
+            .as_ref()
+            .map(|r| stage_error(&r.offsets))
+            .transpose()?,
+    });
     let frozen_max = free1
         .iter()
         .zip(&free2)
@@ -241,6 +315,7 @@ pub fn register_scan(
         flipped_face_fraction: Some(flipped_fraction(&template, &result.registered)),
         max_frozen_offset: Some(frozen_max),
         error_mm,
+        scan_cleanup,
     };
 
     let staging = staging_dir(dest)?;
@@ -287,8 +362,45 @@ pub fn register_scan(
 }
 
 /// A scan file as a mesh (its faces kept for point-to-surface) or, when it has no faces,
-/// as a point cloud (normals required).
-fn read_scan(path: &Path, to_metres: f32) -> anyhow::Result<Scan> {
+/// as a point cloud (normals required unless `cleanup` estimates them), in FLAME metres;
+/// cleaned by `cleanup` when given, with its report.
+fn read_scan(
+    path: &Path,
+    to_metres: f32,
+    cleanup: Option<&ScanCleanup>,
+) -> anyhow::Result<(Scan, Option<CleanupReport>)> {
+    let Some(cleanup) = cleanup else {
+        return Ok((read_scan_as_is(path, to_metres)?, None));
+    };
+    let context = || format!("{}", path.display());
+    let prepared = match read_mesh_soup(path) {
+        Ok(soup) if !soup.faces.is_empty() => {
+            let points: Vec<Vec3> = soup.positions.iter().map(|p| *p * to_metres).collect();
+            prepare_soup(&points, &soup.faces, None, cleanup).with_context(context)?
+        }
+        _ => {
+            let cloud = read_point_cloud(path)?;
+            if cloud.normals.is_none() && !cleanup.estimate_normals {
+                bail!(
+                    "{}: a scan without faces needs per-point normals",
+                    path.display()
+                );
+            }
+            let points: Vec<Vec3> = cloud.points.iter().map(|p| *p * to_metres).collect();
+            prepare_points(&points, cloud.normals.as_deref(), cleanup).with_context(context)?
+        }
+    };
+    let report = prepared.report;
+    let scan = if prepared.mesh.num_faces() > 0 {
+        Scan::from_mesh(prepared.mesh)
+    } else {
+        Scan::from_points(prepared.mesh.into_parts().0, prepared.normals)
+    };
+    Ok((scan.with_context(context)?, Some(report)))
+}
+
+/// [`read_scan`] without cleanup.
+fn read_scan_as_is(path: &Path, to_metres: f32) -> anyhow::Result<Scan> {
     match read_mesh(path) {
         Ok(mesh) if mesh.num_faces() > 0 => {
             Ok(Scan::from_mesh(mesh.map_positions(|p| p * to_metres)?)
@@ -437,11 +549,6 @@ fn write_renders(path: &Path, template: &TriMesh, registered: &TriMesh) -> anyho
     let data: Vec<u16> = rows.iter().flat_map(|r| r.data.iter().copied()).collect();
     write_png(path, &Image::new(w, h, 1, 8, data)?)?;
     Ok(())
-}
-
-fn mean_distance_mm(index: &MeshIndex, points: &[Vec3]) -> f64 {
-    let hits = index.closest_points(points);
-    hits.iter().map(|h| (h.dist2 as f64).sqrt()).sum::<f64>() / hits.len().max(1) as f64 * 1000.0
 }
 
 /// Fraction of faces whose normal in `registered` points against the one in `template`.

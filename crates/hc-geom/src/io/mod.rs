@@ -19,7 +19,7 @@ pub use npy::{
     MAX_NPZ_ARRAY_BYTES, Npz, NpzValue, read_npy_f32, read_npy_f64, write_npy, write_npz,
 };
 pub use obj::{read_obj, read_obj_points, write_obj, write_obj_points};
-pub use ply::{PlyEncoding, read_ply, read_ply_points, write_ply, write_ply_points};
+pub use ply::{PlyEncoding, read_ply, read_ply_points, read_ply_soup, write_ply, write_ply_points};
 pub use png::{Image, MAX_PNG_BYTES, MAX_PNG_SIDE, read_png, write_png};
 
 use crate::error::{GeomError, Result};
@@ -61,6 +61,16 @@ impl PointCloud {
     }
 }
 
+/// A triangle soup as a file holds it, before [`TriMesh`]'s invariants are checked: faces
+/// may repeat a vertex or index past the vertices, coordinates may be non-finite.
+/// `mesh::prepare_soup` cleans one into a mesh or says what is wrong.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MeshSoup {
+    pub positions: Vec<Vec3>,
+    pub faces: Vec<[u32; 3]>,
+    pub corner_uvs: Option<Vec<[glam::Vec2; 3]>>,
+}
+
 /// Mesh formats [`read_mesh`] and [`write_mesh`] know, from the file extension.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum MeshFormat {
@@ -91,6 +101,23 @@ pub fn read_mesh(path: impl AsRef<Path>) -> Result<TriMesh> {
     match mesh_format(path)? {
         MeshFormat::Obj => read_obj(path),
         MeshFormat::Ply => read_ply(path),
+    }
+}
+
+/// Read a triangle soup: [`read_ply_soup`] for `.ply`; an `.obj` is read as a validated
+/// mesh (its reader checks the invariants as it parses).
+pub fn read_mesh_soup(path: impl AsRef<Path>) -> Result<MeshSoup> {
+    let path = path.as_ref();
+    match mesh_format(path)? {
+        MeshFormat::Obj => {
+            let (positions, faces, corner_uvs) = read_obj(path)?.into_parts();
+            Ok(MeshSoup {
+                positions,
+                faces,
+                corner_uvs,
+            })
+        }
+        MeshFormat::Ply => read_ply_soup(path),
     }
 }
 

@@ -16,7 +16,7 @@ use ply_rs_bw::ply::{
 };
 use ply_rs_bw::writer::Writer;
 
-use super::PointCloud;
+use super::{MeshSoup, PointCloud};
 use crate::error::{GeomError, Result};
 use crate::mesh::TriMesh;
 
@@ -48,6 +48,15 @@ type Element = DefaultElement;
 /// negative or out-of-range indices, `texcoord` lists not of length 6, no vertices or no
 /// faces, non-finite coordinates.
 pub fn read_ply(path: impl AsRef<Path>) -> Result<TriMesh> {
+    let path = path.as_ref();
+    let soup = read_ply_soup(path)?;
+    TriMesh::new(soup.positions, soup.faces, soup.corner_uvs).map_err(|e| e.in_file(path))
+}
+
+/// [`read_ply`] without the mesh invariants: faces may repeat a vertex or index past the
+/// vertices, coordinates may be non-finite (what scan preparation takes and repairs or
+/// refuses). The file's own errors are those of [`read_ply`].
+pub fn read_ply_soup(path: impl AsRef<Path>) -> Result<MeshSoup> {
     let path = path.as_ref();
     let ply = parse_ply(path)?;
     let positions = read_vertices(path, &ply)?;
@@ -107,7 +116,11 @@ pub fn read_ply(path: impl AsRef<Path>) -> Result<TriMesh> {
             ]);
         }
     }
-    TriMesh::new(positions, faces, has_uv.then_some(uvs)).map_err(|e| e.in_file(path))
+    Ok(MeshSoup {
+        positions,
+        faces,
+        corner_uvs: has_uv.then_some(uvs),
+    })
 }
 
 /// Read the `vertex` element of a PLY as a point set (faces optional and ignored);
