@@ -93,6 +93,26 @@ pub fn icosphere(levels: u32) -> TriMesh {
     TriMesh::new(positions, faces, None).expect("the icosphere is a valid mesh")
 }
 
+/// A square grid of `n × n` vertices (`n ≥ 2`) spanning `[0, size]²` in the `z = 0` plane,
+/// each cell split on its `(x, y) → (x + 1, y + 1)` diagonal, counter-clockwise seen
+/// from `+z`: `n²` vertices, `2(n − 1)²` faces, one boundary loop.
+pub fn grid_plane(n: u32, size: f32) -> TriMesh {
+    let n = n.max(2);
+    let step = size / (n - 1) as f32;
+    let positions = (0..n * n)
+        .map(|i| Vec3::new((i % n) as f32 * step, (i / n) as f32 * step, 0.0))
+        .collect();
+    let mut faces = Vec::with_capacity(2 * ((n - 1) * (n - 1)) as usize);
+    for y in 0..n - 1 {
+        for x in 0..n - 1 {
+            let i = y * n + x;
+            faces.push([i, i + 1, i + n + 1]);
+            faces.push([i, i + n + 1, i + n]);
+        }
+    }
+    TriMesh::new(positions, faces, None).expect("the grid is a valid mesh")
+}
+
 /// A two-island face-corner layout for a mesh around the origin, shaped like HeadCraft's
 /// custom layout: faces whose centroid has `x ≥ 0` go to the left half (island centred at
 /// `(¼, ½)`), the others to the right half (`(¾, ½)`), each by an azimuthal equidistant

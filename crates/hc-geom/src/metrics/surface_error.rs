@@ -242,26 +242,14 @@ pub fn covered_scan_distance(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mesh::primitives::icosphere;
+    use crate::mesh::primitives::{grid_plane, icosphere};
     use crate::mesh::{ScanCleanup, prepare_soup};
 
-    /// An `n × n`-vertex grid on `[0, 1]²` at height `z`, normals `+z`.
+    /// An `n × n`-vertex grid on `[0, extent]²` at height `z`, normals `+z`.
     fn plane(n: u32, z: f32, extent: f32) -> TriMesh {
-        let p = (0..n * n)
-            .map(|i| {
-                let (x, y) = ((i % n) as f32, (i / n) as f32);
-                Vec3::new(x, y, 0.0) * (extent / (n - 1) as f32) + Vec3::Z * z
-            })
-            .collect();
-        let mut f = Vec::new();
-        for y in 0..n - 1 {
-            for x in 0..n - 1 {
-                let i = y * n + x;
-                f.push([i, i + 1, i + n + 1]);
-                f.push([i, i + n + 1, i + n]);
-            }
-        }
-        TriMesh::new(p, f, None).unwrap()
+        grid_plane(n, extent)
+            .map_positions(|p| p + Vec3::Z * z)
+            .unwrap()
     }
 
     #[test]
