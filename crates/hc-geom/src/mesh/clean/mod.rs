@@ -32,7 +32,8 @@ pub use weld::{Weld, weld_vertices};
 pub struct ScanCleanup {
     /// Weld vertices at the same position or within `merge_tolerance · d`.
     pub merge_vertices: bool,
-    /// Default `1e-6`: well below any scanner's sampling, above f32 rounding of `d`.
+    /// Default `1e-6` (at most `1e-3`): well below any scanner's sampling, above f32
+    /// rounding of `d`.
     pub merge_tolerance: f32,
     /// Drop faces that repeat a vertex (after welding) or have area `< degenerate_area · d²`.
     pub drop_degenerate_faces: bool,
@@ -119,10 +120,12 @@ impl ScanCleanup {
             )))
         };
         let finite_nonneg = |v: f32| v.is_finite() && v >= 0.0;
-        if !finite_nonneg(self.merge_tolerance) {
+        // Above 1e-3 · d welding erases scanned detail, and a grid cell would hold so many
+        // vertices that comparing them all grows quadratically.
+        if !(0.0..=1e-3).contains(&self.merge_tolerance) {
             return bad(
                 "merge_tolerance",
-                format!("must be finite and ≥ 0, got {}", self.merge_tolerance),
+                format!("must be within 0..=1e-3, got {}", self.merge_tolerance),
             );
         }
         if !finite_nonneg(self.degenerate_area) {

@@ -2,7 +2,9 @@
 
 use std::collections::HashMap;
 
-use glam::{IVec3, Vec3};
+use glam::Vec3;
+
+use crate::mesh::Aabb;
 
 use crate::mesh::DisjointSets;
 
@@ -24,7 +26,9 @@ pub struct Weld {
 /// cluster keeps its smallest index and that vertex's position.
 ///
 /// The close pairs come from a uniform grid of cell side `tolerance`: a vertex is compared
-/// with the vertices of the 27 cells around it. `tolerance = 0` welds exact duplicates only.
+/// with the vertices of the 27 cells around it. `tolerance = 0` welds exact duplicates only,
+/// and so does a tolerance below `1e-12` × the extent of the points (under f32's
+/// resolution of their coordinates, and more cells than an `i64` counts).
 pub fn weld_vertices(positions: &[Vec3], tolerance: f32) -> Weld {
     let n = positions.len();
     let mut sets = DisjointSets::new(n);
@@ -39,9 +43,17 @@ pub fn weld_vertices(positions: &[Vec3], tolerance: f32) -> Weld {
         }
     }
     let mut close = 0;
-    if tolerance > 0.0 && tolerance.is_finite() {
-        let cell = |p: Vec3| (p / tolerance).floor().as_ivec3();
-        let mut grid: HashMap<IVec3, Vec<u32>> = HashMap::new();
+    let bounds = Aabb::from_points(positions);
+    let extent = bounds.map_or(0.0, |b| b.size().max_element());
+    if tolerance.is_finite() && tolerance > 0.0 && tolerance >= 1e-12 * extent {
+        let origin = bounds.map_or(Vec3::ZERO, |b| b.min);
+        let cell = |p: Vec3| {
+            ((p - origin) / tolerance)
+                .floor()
+                .to_array()
+                .map(|c| c as i64)
+        };
+        let mut grid: HashMap<[i64; 3], Vec<u32>> = HashMap::new();
         // Only one vertex per exact position enters the grid: its duplicates are welded.
         for (i, p) in positions.iter().enumerate() {
             if sets.find(i as u32) == i as u32 {
@@ -57,7 +69,7 @@ pub fn weld_vertices(positions: &[Vec3], tolerance: f32) -> Weld {
             for dz in -1..=1 {
                 for dy in -1..=1 {
                     for dx in -1..=1 {
-                        let Some(bucket) = grid.get(&(c + IVec3::new(dx, dy, dz))) else {
+                        let Some(bucket) = grid.get(&[c[0] + dx, c[1] + dy, c[2] + dz]) else {
                             continue;
                         };
                         for &j in bucket {
@@ -106,6 +118,15 @@ mod tests {
         let exact_only = weld_vertices(&p, 0.0);
         assert_eq!(exact_only.representative, vec![0, 1, 0, 3, 4]);
         assert_eq!((exact_only.exact, exact_only.close), (1, 0));
+    }
+
+    #[test]
+    fn a_tolerance_below_float_resolution_welds_exact_duplicates_only() {
+        let far = Vec3::splat(1e6);
+        let p = vec![far, far + Vec3::X * 0.125, Vec3::ZERO];
+        let w = weld_vertices(&p, 1e-7);
+        assert_eq!(w.representative, vec![0, 1, 2]);
+        assert_eq!(weld_vertices(&p, 0.2).representative, vec![0, 0, 2]);
     }
 
     #[test]
