@@ -357,7 +357,7 @@ fn messy_scans_are_cleaned_before_registration() {
         floater
             .positions()
             .iter()
-            .map(|q| *q * 0.002 + glam::Vec3::X * 0.2),
+            .map(|q| *q * 0.0005 + glam::Vec3::X * 0.2),
     );
     f.extend(floater.faces().iter().map(|t| t.map(|i| i + base)));
     f.push([0, 0, 1]);

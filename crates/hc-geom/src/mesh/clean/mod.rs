@@ -51,9 +51,11 @@ pub struct ScanCleanup {
     /// Drop components with fewer than `min_component_faces` faces or less than
     /// `min_component_area` × the largest component's area.
     pub drop_small_components: bool,
-    /// Default `10`.
+    /// Default `3`: single faces and pairs (a synthetic scan's fragments of a few faces
+    /// carry real surface: dropping components under 10 faces or 1 % of the area cost
+    /// 5 % of the registration's completeness).
     pub min_component_faces: usize,
-    /// Default `0.01`.
+    /// Default `1e-4`.
     pub min_component_area: f32,
     /// Drop vertices no face references (meshes only).
     pub drop_isolated_vertices: bool,
@@ -83,8 +85,8 @@ impl Default for ScanCleanup {
             long_edge_factor: 8.0,
             make_edge_manifold: true,
             drop_small_components: true,
-            min_component_faces: 10,
-            min_component_area: 0.01,
+            min_component_faces: 3,
+            min_component_area: 1e-4,
             drop_isolated_vertices: true,
             drop_outlier_points: true,
             outlier_neighbors: 20,

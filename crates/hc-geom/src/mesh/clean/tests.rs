@@ -99,7 +99,7 @@ fn planted_corruptions_are_removed_and_counted() {
         floater
             .positions()
             .iter()
-            .map(|q| *q * 0.01 + Vec3::X * 1.5),
+            .map(|q| *q * 0.005 + Vec3::X * 1.5),
     );
     f.extend(floater.faces().iter().map(|t| t.map(|i| i + base)));
 
