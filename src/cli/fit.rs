@@ -7,6 +7,7 @@ use clap::Args;
 use glam::Vec3;
 use hc_geom::backend::{BackendKind, device};
 use hc_geom::io::{PlyEncoding, read_mesh, write_atomic, write_ply, write_png};
+use hc_geom::mesh::{CleanupReport, ScanCleanup};
 use hc_geom::render::{OrthoView, render_shaded_views};
 use hc_geom::spatial::MeshIndex;
 use hc_optim::fit::{FitConfig, ScanLandmarks, fit_head, read_scan_landmarks};
@@ -16,6 +17,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
 use super::Report;
+use crate::pipeline::register::read_prepared_scan;
 use super::model_arg::ModelArg;
 
 #[derive(Debug, Args)]
@@ -53,6 +55,10 @@ pub struct FitArgs {
     pub regions: String,
     #[command(flatten)]
     pub model: ModelArg,
+    /// Fit the scan as it is, without preparing it first (welding, dropping degenerate,
+    /// non-manifold and long-edge faces, small components, isolated vertices, outliers).
+    #[arg(long)]
+    pub no_scan_cleanup: bool,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
@@ -84,6 +90,8 @@ pub struct FitSummary {
     pub scan_to_fit_p90_mm: f64,
     pub params: ParamValues,
     pub ground_truth_errors: Option<GroundTruthErrors>,
+    /// What scan preparation removed (absent with --no-scan-cleanup).
+    pub scan_cleanup: Option<CleanupReport>,
 }
 
 impl Report for FitSummary {
@@ -124,7 +132,12 @@ fn rms(a: &[f64], b: &[f64]) -> f64 {
 
 pub fn run(args: &FitArgs) -> anyhow::Result<()> {
     // Read and check every input before anything is written.
-    let scan = read_mesh(&args.scan)?;
+    let (scan, scan_cleanup) = if args.no_scan_cleanup {
+        (read_mesh(&args.scan)?, None)
+    } else {
+        let p = read_prepared_scan(&args.scan, 1.0, &ScanCleanup::default())?;
+        (p.mesh, Some(p.report))
+    };
     if scan.num_vertices() == 0 {
         bail!("{}: the scan has no vertices", args.scan.display());
     }
@@ -268,6 +281,7 @@ pub fn run(args: &FitArgs) -> anyhow::Result<()> {
         scan_to_fit_p90_mm: pct(0.9),
         params: fit.params,
         ground_truth_errors,
+        scan_cleanup,
     };
     write_atomic(
         out.join("fit.json"),

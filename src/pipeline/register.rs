@@ -17,7 +17,8 @@ use hc_geom::io::{
     write_ply, write_png,
 };
 use hc_geom::mesh::{
-    CleanupReport, ScanCleanup, VertexRegions, face_normals, prepare_points, prepare_soup,
+    CleanupReport, PreparedScan, ScanCleanup, VertexRegions, face_normals, prepare_points,
+    prepare_soup,
 };
 use hc_geom::metrics::{
     CoveredDistance, ReferenceSurface, TwoWayError, covered_scan_distance, two_way_error,
@@ -373,7 +374,26 @@ fn read_scan(
         return Ok((read_scan_as_is(path, to_metres)?, None));
     };
     let context = || format!("{}", path.display());
-    let prepared = match read_mesh_soup(path) {
+    let prepared = read_prepared_scan(path, to_metres, cleanup)?;
+    let report = prepared.report;
+    let scan = if prepared.mesh.num_faces() > 0 {
+        Scan::from_mesh(prepared.mesh)
+    } else {
+        Scan::from_points(prepared.mesh.into_parts().0, prepared.normals)
+    };
+    Ok((scan.with_context(context)?, Some(report)))
+}
+
+/// Read a scan file (mesh, or point set with or without normals) scaled by `to_metres`
+/// and prepare it ([`prepare_soup`], [`prepare_points`]: normals estimated for a point set
+/// that has none).
+pub fn read_prepared_scan(
+    path: &Path,
+    to_metres: f32,
+    cleanup: &ScanCleanup,
+) -> anyhow::Result<PreparedScan> {
+    let context = || format!("{}", path.display());
+    Ok(match read_mesh_soup(path) {
         Ok(soup) if !soup.faces.is_empty() => {
             let points: Vec<Vec3> = soup.positions.iter().map(|p| *p * to_metres).collect();
             prepare_soup(&points, &soup.faces, None, cleanup).with_context(context)?
@@ -389,14 +409,7 @@ fn read_scan(
             let points: Vec<Vec3> = cloud.points.iter().map(|p| *p * to_metres).collect();
             prepare_points(&points, cloud.normals.as_deref(), cleanup).with_context(context)?
         }
-    };
-    let report = prepared.report;
-    let scan = if prepared.mesh.num_faces() > 0 {
-        Scan::from_mesh(prepared.mesh)
-    } else {
-        Scan::from_points(prepared.mesh.into_parts().0, prepared.normals)
-    };
-    Ok((scan.with_context(context)?, Some(report)))
+    })
 }
 
 /// [`read_scan`] without cleanup.
