@@ -2,13 +2,15 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, bail};
+use anyhow::bail;
 use clap::{Args, ValueEnum};
 use hc_optim::register::{DataTerm, NormalOffsets, RegistrationConfig, Stages};
 
 use super::Report;
 use crate::pipeline::dataset::Shard;
-use crate::pipeline::register::{DatasetSummary, RegisterOptions, StageMasks, register_dataset};
+use crate::pipeline::register::{
+    DatasetSummary, MAP_RESOLUTIONS, RegisterOptions, StageMasks, register_dataset,
+};
 
 #[derive(Debug, Args)]
 pub struct RegisterArgs {
@@ -107,12 +109,7 @@ impl RegisterArgs {
     /// The options: defaults, then `--config`, then the flags.
     fn options(&self) -> anyhow::Result<RegisterOptions> {
         let mut o = match &self.config {
-            Some(path) => {
-                let text = std::fs::read_to_string(path)
-                    .with_context(|| format!("reading {}", path.display()))?;
-                toml::from_str::<RegisterOptions>(&text)
-                    .with_context(|| format!("{}: not a registration config", path.display()))?
-            }
+            Some(path) => RegisterOptions::load(path)?,
             None => RegisterOptions::default(),
         };
         let r: &mut RegistrationConfig = &mut o.registration;
@@ -166,8 +163,8 @@ impl RegisterArgs {
             o.layout = Some(layout.clone());
         }
         if let Some(r) = self.map_resolution {
-            if !(16..=4096).contains(&r) {
-                bail!("--map-resolution must be within 16..=4096, got {r}");
+            if !MAP_RESOLUTIONS.contains(&r) {
+                bail!("--map-resolution must be within {MAP_RESOLUTIONS:?}, got {r}");
             }
             o.map_resolution = r;
         }

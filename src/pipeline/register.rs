@@ -92,6 +92,57 @@ impl Default for RegisterOptions {
     }
 }
 
+/// Offset-map resolutions a registration bakes (`--map-resolution` and the config's
+/// `map_resolution`): the official 1024 and room either side, bounded so that a corrupted
+/// config cannot ask for an unbounded map.
+pub const MAP_RESOLUTIONS: std::ops::RangeInclusive<usize> = 16..=4096;
+
+impl RegisterOptions {
+    /// Read a registration config (`--config`, TOML; the `registration.toml` every output
+    /// keeps) and [`RegisterOptions::validate`] it; errors name the file.
+    pub fn load(path: &Path) -> anyhow::Result<RegisterOptions> {
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        let options = toml::from_str::<RegisterOptions>(&text)
+            .with_context(|| format!("{}: not a registration config", path.display()))?;
+        options
+            .validate()
+            .with_context(|| format!("{}: invalid registration config", path.display()))?;
+        Ok(options)
+    }
+
+    /// Every number within what a registration can run with: the same bounds as the
+    /// command-line flags, finite positive scales, finite non-negative weights and
+    /// thresholds. Checked where a config is read, before anything is sized from it.
+    pub fn validate(&self) -> anyhow::Result<()> {
+        if !(self.input_scale.is_finite() && self.input_scale > 0.0) {
+            bail!("input_scale must be positive, got {}", self.input_scale);
+        }
+        if !MAP_RESOLUTIONS.contains(&self.map_resolution) {
+            bail!(
+                "map_resolution must be within {MAP_RESOLUTIONS:?}, got {}",
+                self.map_resolution
+            );
+        }
+        if !(1..=self.map_resolution).contains(&self.training_size) {
+            bail!(
+                "training_size must be within 1..={} (the map resolution), got {}",
+                self.map_resolution,
+                self.training_size
+            );
+        }
+        if self.map_padding as usize > self.map_resolution {
+            bail!(
+                "map_padding {} exceeds the map resolution {}",
+                self.map_padding,
+                self.map_resolution
+            );
+        }
+        self.registration.validate()?;
+        Ok(())
+    }
+}
+
 /// Mean distance (mm, FLAME scale) from the registration's vertices to the ground-truth
 /// displaced surface (`gt_dense.ply`, as `headcraft synth` writes it).
 #[derive(Clone, Copy, Debug, Serialize, Deserialize)]
@@ -589,12 +640,7 @@ pub fn register_dataset(
     options: &RegisterOptions,
     device: &burn::tensor::Device,
 ) -> anyhow::Result<DatasetSummary> {
-    if !(options.input_scale.is_finite() && options.input_scale > 0.0) {
-        bail!(
-            "the input scale must be positive, got {}",
-            options.input_scale
-        );
-    }
+    options.validate()?;
     let entries = shard.select(&discover_scans(data)?);
     let dest = |e: &ScanEntry| out.join(&e.subject).join(&e.expression);
     let finished: Vec<bool> = entries

@@ -3,6 +3,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::error::{OptimError, Result};
+
 /// One Adam stage: its iterations, learning rate, loss weights and pruning thresholds (all
 /// in working units, see [`RegistrationConfig::working_scale`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -58,6 +60,35 @@ impl StageConfig {
             init_std: 1e-4,
             seed: 1,
         }
+    }
+}
+
+impl StageConfig {
+    /// Finite positive learning rate, finite non-negative weights, thresholds and initial
+    /// spread: anything else makes every step NaN or prunes nothing meaningfully.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.learning_rate.is_finite() && self.learning_rate > 0.0) {
+            return Err(OptimError::InvalidArgument(format!(
+                "learning_rate must be finite and positive, got {}",
+                self.learning_rate
+            )));
+        }
+        let fields = [
+            ("chamfer_weight", self.chamfer_weight),
+            ("edge_weight", self.edge_weight),
+            ("laplacian_weight", self.laplacian_weight),
+            ("max_dist2", self.max_dist2),
+            ("max_normal_deviation", self.max_normal_deviation),
+            ("init_std", self.init_std),
+        ];
+        for (name, v) in fields {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(OptimError::InvalidArgument(format!(
+                    "{name} must be finite and non-negative, got {v}"
+                )));
+            }
+        }
+        Ok(())
     }
 }
 
@@ -125,6 +156,34 @@ pub struct RegistrationConfig {
     pub normal_offsets: NormalOffsets,
     pub stage1: StageConfig,
     pub stage2: StageConfig,
+}
+
+impl RegistrationConfig {
+    /// A finite positive working scale and weak-regularisation factor, and valid stages
+    /// ([`StageConfig::validate`]); errors name the stage.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.working_scale.is_finite() && self.working_scale > 0.0) {
+            return Err(OptimError::InvalidArgument(format!(
+                "working_scale must be finite and positive, got {}",
+                self.working_scale
+            )));
+        }
+        if !(self.weak_regularisation.is_finite() && self.weak_regularisation >= 0.0) {
+            return Err(OptimError::InvalidArgument(format!(
+                "weak_regularisation must be finite and non-negative, got {}",
+                self.weak_regularisation
+            )));
+        }
+        for (name, stage) in [("stage1", &self.stage1), ("stage2", &self.stage2)] {
+            stage.validate().map_err(|e| match e {
+                OptimError::InvalidArgument(r) => {
+                    OptimError::InvalidArgument(format!("{name}: {r}"))
+                }
+                other => other,
+            })?;
+        }
+        Ok(())
+    }
 }
 
 impl Default for RegistrationConfig {

@@ -1,0 +1,59 @@
+#!/usr/bin/env bash
+# The fuzz campaign of docs/fuzzing.md: every target in fuzz/, one at a time, one libFuzzer
+# process each, seeded from fuzz/seeds/<target>/ into fuzz/corpus/<target>/ (kept between
+# runs). Prints the table rows of docs/fuzzing.md; logs go to fuzz/logs/<target>.log and
+# crashing inputs to fuzz/artifacts/<target>/.
+#
+#   scripts/fuzz_campaign.sh                  every target
+#   scripts/fuzz_campaign.sh obj ply          some
+#   RUNS=100000 MAX_TIME=60 scripts/fuzz_campaign.sh   shorter
+#
+# Needs the nightly toolchain and cargo-fuzz (`cargo install cargo-fuzz`). Seeds come from
+# `cargo run --example fuzz_seeds` (committed under fuzz/seeds/).
+set -euo pipefail
+cd "$(dirname "$0")/../fuzz"
+
+RUNS=${RUNS:-1000000}
+MAX_TIME=${MAX_TIME:-1800}
+ALL=(obj ply npy npz png uv_map regions register_toml run_config normalization checkpoint)
+TARGETS=("${@:-${ALL[@]}}")
+
+# Input size bound per target: a few times the largest seed.
+max_len() {
+    case $1 in
+        checkpoint) echo 100000 ;;
+        npz | png | uv_map) echo 16384 ;;
+        *) echo 8192 ;;
+    esac
+}
+
+cargo +nightly fuzz build --sanitizer none >/dev/null
+mkdir -p logs
+echo "command: scripts/fuzz_campaign.sh ${*:-} (RUNS=$RUNS MAX_TIME=$MAX_TIME), machine: $(nproc) cores, $(uname -m) $(uname -s), date: $(date -u +%Y-%m-%d)"
+echo "| target | executions | wall s | exec/s | corpus | crashes this run |"
+echo "| --- | ---: | ---: | ---: | ---: | ---: |"
+for t in "${TARGETS[@]}"; do
+    mkdir -p "corpus/$t" "artifacts/$t" "logs/$t"
+    before=$(find "artifacts/$t" -type f | wc -l)
+    start=$(date +%s)
+    # -jobs=1 -workers=1: one fuzzing process (libFuzzer then writes its log to fuzz-0.log
+    # in the working directory). A crash ends the run; its input is in artifacts/<target>/.
+    (cd "logs/$t" && "../../target/x86_64-unknown-linux-gnu/release/$t" \
+        "../../corpus/$t" "../../seeds/$t" \
+        -artifact_prefix="../../artifacts/$t/" \
+        -runs="$RUNS" -max_total_time="$MAX_TIME" -max_len="$(max_len "$t")" \
+        -rss_limit_mb=2048 -timeout=10 -jobs=1 -workers=1 -print_final_stats=1 \
+        >/dev/null 2>&1) || true
+    wall=$(($(date +%s) - start))
+    log="logs/$t/fuzz-0.log"
+    cp "$log" "logs/$t.log"
+    execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | tail -1 | grep -o '[0-9]*$' || true)
+    if [ -z "$execs" ]; then
+        # A crash skips the final stats: take the last progress line.
+        execs=$(grep -o '^#[0-9]*' "$log" | tail -1 | tr -d '#' || echo 0)
+    fi
+    after=$(find "artifacts/$t" -type f | wc -l)
+    corpus=$(find "corpus/$t" -type f | wc -l)
+    rate=$((execs / (wall > 0 ? wall : 1)))
+    echo "| $t | $execs | $wall | $rate | $corpus | $((after - before)) |"
+done
