@@ -15,6 +15,9 @@ cd "$(dirname "$0")/../fuzz"
 
 RUNS=${RUNS:-1000000}
 MAX_TIME=${MAX_TIME:-1800}
+# The targets write each input to a scratch file: on tmpfs, as on ext4 rewriting a file
+# flushes it to disk (auto_da_alloc) and caps a target at a few hundred executions/s.
+if [ -d /dev/shm ]; then export TMPDIR=${TMPDIR:-/dev/shm}; fi
 ALL=(obj ply npy npz png uv_map regions register_toml run_config normalization checkpoint)
 TARGETS=("${@:-${ALL[@]}}")
 

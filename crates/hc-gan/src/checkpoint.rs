@@ -80,9 +80,15 @@ pub fn save_config(run: &Path, config: &TrainConfig) -> Result<()> {
     write_json(&config_path(run), config)
 }
 
-/// Load the training config of a run.
+/// Load the training config of a run, validated ([`TrainConfig::validate`]) before
+/// anything is sized from it; errors name the file.
 pub fn load_config(run: &Path) -> Result<TrainConfig> {
-    read_json(&config_path(run))
+    let path = config_path(run);
+    let config: TrainConfig = read_json(&path)?;
+    config
+        .validate()
+        .map_err(|e| GanError::format(&path, e.to_string()))?;
+    Ok(config)
 }
 
 /// The current checkpoint of a run, if any.

@@ -59,6 +59,15 @@ pub struct DiscriminatorConfig {
     pub mbstd_channels: usize,
 }
 
+/// Largest `channels` (map channels) a config may ask for; HeadCraft's maps have 6.
+pub const MAX_MAP_CHANNELS: usize = 64;
+/// Largest `channel_max` (feature channels of a layer): StyleGAN2 config F's 512.
+pub const MAX_FEATURE_CHANNELS: usize = 512;
+/// Largest `z_dim` and `w_dim`: StyleGAN2 uses 512.
+pub const MAX_LATENT_DIM: usize = 2048;
+/// Largest `mapping_layers`: StyleGAN2 uses 8.
+pub const MAX_MAPPING_LAYERS: usize = 32;
+
 /// `min(channel_base / res, channel_max)`.
 pub fn channels_at(res: usize, channel_base: usize, channel_max: usize) -> usize {
     (channel_base / res).min(channel_max)
@@ -70,8 +79,16 @@ fn check_common(resolution: usize, channels: usize, base: usize, max: usize) -> 
             "resolution must be a power of two in 4..=1024, got {resolution}"
         )));
     }
-    if channels == 0 {
-        return Err(GanError::Config("channels must be positive".into()));
+    if !(1..=MAX_MAP_CHANNELS).contains(&channels) {
+        return Err(GanError::Config(format!(
+            "channels must be within 1..={MAX_MAP_CHANNELS}, got {channels}"
+        )));
+    }
+    // Bounded so that a corrupted config cannot size networks beyond memory.
+    if max > MAX_FEATURE_CHANNELS {
+        return Err(GanError::Config(format!(
+            "channel_max must be at most {MAX_FEATURE_CHANNELS}, got {max}"
+        )));
     }
     if max == 0 || base / resolution == 0 {
         return Err(GanError::Config(format!(
@@ -118,10 +135,16 @@ impl GeneratorConfig {
             self.channel_base,
             self.channel_max,
         )?;
-        if self.z_dim == 0 || self.w_dim == 0 || self.mapping_layers == 0 {
-            return Err(GanError::Config(
-                "z_dim, w_dim and mapping_layers must be positive".into(),
-            ));
+        let latent = 1..=MAX_LATENT_DIM;
+        if !latent.contains(&self.z_dim)
+            || !latent.contains(&self.w_dim)
+            || !(1..=MAX_MAPPING_LAYERS).contains(&self.mapping_layers)
+        {
+            return Err(GanError::Config(format!(
+                "z_dim and w_dim must be within 1..={MAX_LATENT_DIM} and mapping_layers within \
+                 1..={MAX_MAPPING_LAYERS}, got {}, {} and {}",
+                self.z_dim, self.w_dim, self.mapping_layers
+            )));
         }
         if !(0.0..1.0).contains(&self.w_avg_beta) || self.mapping_lr_mul <= 0.0 {
             return Err(GanError::Config(format!(

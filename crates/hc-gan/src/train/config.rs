@@ -81,6 +81,10 @@ pub struct TrainConfig {
     pub divergence_threshold: f64,
 }
 
+/// Largest minibatch a config may ask for (HeadCraft trains with 32): a bound so that a
+/// corrupted config cannot size a step beyond memory.
+pub const MAX_BATCH: usize = 1024;
+
 impl TrainConfig {
     /// A config whose discriminator matches `generator`.
     pub fn for_generator(generator: GeneratorConfig) -> Self {
@@ -96,6 +100,12 @@ impl TrainConfig {
             return Err(GanError::Config(format!(
                 "generator ({}², {} channels) and discriminator ({}², {} channels) disagree",
                 g.resolution, g.channels, d.resolution, d.channels
+            )));
+        }
+        if self.batch > MAX_BATCH {
+            return Err(GanError::Config(format!(
+                "batch must be at most {MAX_BATCH}, got {}",
+                self.batch
             )));
         }
         if self.batch == 0
