@@ -240,6 +240,26 @@ fn the_config_round_trips_through_toml_with_paper_defaults() {
     assert!(toml::from_str::<RegistrationConfig>("no_such_field = 1").is_err());
 }
 
+#[test]
+fn configs_with_non_finite_or_negative_numbers_are_refused_naming_the_field() {
+    assert!(RegistrationConfig::default().validate().is_ok());
+    let bad: [(&str, fn(&mut RegistrationConfig)); 5] = [
+        ("working_scale", |c| c.working_scale = f32::NAN),
+        ("weak_regularisation", |c| c.weak_regularisation = -1.0),
+        ("stage1: learning_rate", |c| c.stage1.learning_rate = 0.0),
+        ("stage2: edge_weight", |c| {
+            c.stage2.edge_weight = f64::INFINITY
+        }),
+        ("stage1: init_std", |c| c.stage1.init_std = -1e-4),
+    ];
+    for (field, spoil) in bad {
+        let mut c = RegistrationConfig::default();
+        spoil(&mut c);
+        let e = c.validate().expect_err(field).to_string();
+        assert!(e.contains(field), "{field}: {e}");
+    }
+}
+
 /// Warm-started nearest-neighbour searches (an option) change nothing: every loss term
 /// and the offsets after each iteration equal those of cold searches, bitwise, with pairs
 /// pruned by distance (a tight `max_dist2`, so the search cut-off is exercised) and normals.

@@ -76,12 +76,11 @@ impl Registration {
                 )));
             }
         }
+        config.validate().map_err(|e| match e {
+            crate::error::OptimError::InvalidArgument(r) => GeomError::InvalidArgument(r),
+            other => GeomError::InvalidArgument(other.to_string()),
+        })?;
         let s = config.working_scale;
-        if !(s.is_finite() && s > 0.0) {
-            return Err(GeomError::InvalidArgument(format!(
-                "the working scale must be positive, got {s}"
-            )));
-        }
         let device = device.clone().autodiff();
         let working_template = template.map_positions(|p| p * s)?;
         let target = DataTarget::new(
