@@ -243,7 +243,8 @@ fn the_config_round_trips_through_toml_with_paper_defaults() {
 #[test]
 fn configs_with_non_finite_or_negative_numbers_are_refused_naming_the_field() {
     assert!(RegistrationConfig::default().validate().is_ok());
-    let bad: [(&str, fn(&mut RegistrationConfig)); 5] = [
+    type Spoil = fn(&mut RegistrationConfig);
+    let bad: [(&str, Spoil); 5] = [
         ("working_scale", |c| c.working_scale = f32::NAN),
         ("weak_regularisation", |c| c.weak_regularisation = -1.0),
         ("stage1: learning_rate", |c| c.stage1.learning_rate = 0.0),
