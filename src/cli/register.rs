@@ -140,6 +140,9 @@ impl RegisterArgs {
             r.stage2.iterations = n;
         }
         if let Some(s) = self.input_scale {
+            if !(s.is_finite() && s > 0.0) {
+                bail!("--input-scale must be positive, got {s}");
+            }
             o.input_scale = s;
         }
         if let (Some(stage1), Some(stage2), Some(layout)) =
