@@ -2,14 +2,14 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, bail};
+use anyhow::bail;
 use clap::{Args, ValueEnum};
 use hc_optim::register::{DataTerm, NormalOffsets, RegistrationConfig, Stages};
 
 use super::Report;
 use crate::pipeline::dataset::Shard;
 use crate::pipeline::register::{
-    DatasetSummary, RegisterOptions, StageError, StageMasks, register_dataset,
+    DatasetSummary, MAP_RESOLUTIONS, RegisterOptions, StageError, StageMasks, register_dataset,
 };
 
 #[derive(Debug, Args)]
@@ -113,16 +113,7 @@ impl RegisterArgs {
     /// The options: defaults, then `--config`, then the flags.
     fn options(&self) -> anyhow::Result<RegisterOptions> {
         let mut o = match &self.config {
-            Some(path) => {
-                let text = std::fs::read_to_string(path)
-                    .with_context(|| format!("reading {}", path.display()))?;
-                let o = toml::from_str::<RegisterOptions>(&text)
-                    .with_context(|| format!("{}: not a registration config", path.display()))?;
-                o.scan_cleanup
-                    .validate()
-                    .with_context(|| format!("{}: scan_cleanup", path.display()))?;
-                o
-            }
+            Some(path) => RegisterOptions::load(path)?,
             None => RegisterOptions::default(),
         };
         let r: &mut RegistrationConfig = &mut o.registration;
@@ -153,6 +144,9 @@ impl RegisterArgs {
             r.stage2.iterations = n;
         }
         if let Some(s) = self.input_scale {
+            if !(s.is_finite() && s > 0.0) {
+                bail!("--input-scale must be positive, got {s}");
+            }
             o.input_scale = s;
         }
         if self.no_scan_cleanup {
@@ -180,8 +174,8 @@ impl RegisterArgs {
             o.layout = Some(layout.clone());
         }
         if let Some(r) = self.map_resolution {
-            if !(16..=4096).contains(&r) {
-                bail!("--map-resolution must be within 16..=4096, got {r}");
+            if !MAP_RESOLUTIONS.contains(&r) {
+                bail!("--map-resolution must be within {MAP_RESOLUTIONS:?}, got {r}");
             }
             o.map_resolution = r;
         }
