@@ -17,12 +17,12 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
 use super::Report;
-use crate::pipeline::register::read_prepared_scan;
 use super::model_arg::ModelArg;
+use crate::pipeline::register::read_prepared_scan;
 
 #[derive(Debug, Args)]
 pub struct FitArgs {
-    /// The scan: a PLY or OBJ mesh (or point set) in metres.
+    /// The scan: a PLY or OBJ mesh or point set, in metres.
     #[arg(long)]
     pub scan: PathBuf,
     /// Output folder: `flame.ply` (the fitted head), `fit.json`, `loss.csv`, `preview.png`.

@@ -39,7 +39,7 @@ pub enum Command {
     Uv(uv::UvCommand),
     /// Write a synthetic dataset (NPHM layout) of procedural heads with known ground truth.
     Synth(synth::SynthArgs),
-    /// Fit the procedural head model to a scan (landmark similarity, then Adam).
+    /// Fit a head model to a scan (landmark similarity or an ICP pose search, then Adam).
     Fit(fit::FitArgs),
     /// Train StyleGAN2 on a folder of UV maps (resumable).
     Train(gan::TrainArgs),

@@ -73,8 +73,9 @@ pub struct DemoArgs {
     /// Thousands of training maps shown to the GAN.
     #[arg(long)]
     pub gan_kimg: Option<f64>,
-    /// Uniform Butterfly levels from the coarse head to the registered template (default:
-    /// 2 in the fast profile; the paper profile uses HeadCraft's adaptive subdivision).
+    /// Uniform Butterfly levels from the coarse head to the registered template (default
+    /// in the fast profile: 1 on the default head, 2 with `--coarse`; the paper profile
+    /// uses HeadCraft's adaptive subdivision).
     #[arg(long)]
     pub dense_levels: Option<u32>,
     /// Maps sampled from the trained GAN (and heads built from them).
