@@ -152,10 +152,11 @@ impl RegisterOptions {
                 self.map_resolution
             );
         }
-        if !(1..=self.map_resolution).contains(&self.training_size) {
+        // The training sample is resampled from the map, so it may be finer than the map.
+        if !(1..=*MAP_RESOLUTIONS.end()).contains(&self.training_size) {
             bail!(
-                "training_size must be within 1..={} (the map resolution), got {}",
-                self.map_resolution,
+                "training_size must be within 1..={}, got {}",
+                MAP_RESOLUTIONS.end(),
                 self.training_size
             );
         }
