@@ -321,7 +321,8 @@ fn demo_runs_the_pipeline_and_its_report_links_resolve() {
         assert!(v.is_finite() && v >= 0.0, "{k}: {pts}");
     }
     let head = hc_geom::io::read_mesh(out.join("inversion/points/mesh.obj")).unwrap();
-    let template = hc_geom::io::read_mesh(out.join("inversion/points/template.obj")).unwrap();
+    let template =
+        hc_geom::io::read_mesh(out.join("inversion/points_inputs/template.obj")).unwrap();
     assert_eq!(head.faces(), template.faces());
 
     report_screenshot_shows_the_figures(&out);

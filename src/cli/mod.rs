@@ -1,16 +1,18 @@
 //! Argument parsing and dispatch. Every command exits non-zero with a one-line reason on bad
 //! input (never a panic), and `--json` prints a machine-readable summary on stdout.
 
+mod demo;
 mod eval;
 mod fit;
 mod gan;
-pub(crate) mod invert;
+mod invert;
 mod mesh;
 pub mod model_arg;
 mod output;
+mod progress;
 mod register;
 mod sample;
-pub(crate) mod synth;
+mod synth;
 mod uv;
 
 use clap::{Parser, Subcommand};
@@ -28,7 +30,7 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Run the pipeline on built-in data and write its results to a folder.
-    Demo(crate::demo::DemoArgs),
+    Demo(demo::DemoArgs),
     /// Inspect and process triangle meshes.
     #[command(subcommand)]
     Mesh(mesh::MeshCommand),
@@ -58,10 +60,20 @@ pub enum Command {
     Invert(invert::InvertArgs),
 }
 
+/// A pipeline option out of range, reworded with its flag: `renamed` maps the options whose
+/// flag is not the field's name in kebab case (`learning_rate` → `--lr`).
+fn out_of_range(e: &crate::pipeline::OptionOutOfRange, renamed: &[(&str, &str)]) -> anyhow::Error {
+    let flag = renamed
+        .iter()
+        .find(|(field, _)| *field == e.option)
+        .map_or_else(|| e.option.replace('_', "-"), |(_, flag)| flag.to_string());
+    anyhow::anyhow!("--{flag} must be {}, got {}", e.range, e.value)
+}
+
 /// Run a parsed command line.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Demo(args) => crate::demo::run(&args),
+        Command::Demo(args) => demo::run(&args),
         Command::Mesh(cmd) => mesh::run(cmd),
         Command::Register(args) => register::run(&args),
         Command::Uv(cmd) => uv::run(cmd),

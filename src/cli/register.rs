@@ -7,9 +7,11 @@ use clap::{Args, ValueEnum};
 use hc_optim::register::{DataTerm, NormalOffsets, RegistrationConfig, Stages};
 
 use super::Report;
+use super::progress::Bars;
 use crate::pipeline::dataset::Shard;
 use crate::pipeline::register::{
-    DatasetSummary, MAP_RESOLUTIONS, RegisterOptions, StageError, StageMasks, register_dataset,
+    AlreadyRegistered, DatasetSummary, MAP_RESOLUTIONS, RegisterOptions, StageError, StageMasks,
+    register_dataset,
 };
 
 #[derive(Debug, Args)]
@@ -237,7 +239,14 @@ pub fn run(args: &RegisterArgs) -> anyhow::Result<()> {
         args.resume,
         &options,
         &device,
-    )?;
+        &Bars::new(),
+    )
+    .map_err(|e| match e.downcast::<AlreadyRegistered>() {
+        Ok(done) => {
+            anyhow::anyhow!("{done}; pass --resume to skip them, or choose another output folder")
+        }
+        Err(e) => e,
+    })?;
     summary.print(args.json)?;
     let failed = summary.count("failed");
     if failed > 0 {

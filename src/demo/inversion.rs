@@ -1,31 +1,35 @@
 //! The demo's inversion stage: the trained generator completes partial observations
-//! through `headcraft invert` ([`crate::cli::invert::invert`]), on both of its routes.
+//! through [`crate::pipeline::invert`] (what `headcraft invert` runs), on both of its routes.
 //!
-//! * UV route: a training map observed on a seeded random `observed_fraction` of its
-//!   texels (the mask `[1, R, R]` covers every channel) → the projector's completed map.
-//!   Scored by the MSE (data units) on the observed texels, the unobserved ones and all,
-//!   against the per-texel mean of the training maps as the trivial completion.
+//! * UV route: a held-out map (a held-out scan registered like the training scans) observed
+//!   on a seeded random `observed_fraction` of its texels (the mask `[1, R, R]` covers every
+//!   channel) → the projector's completed map. Scored by the MSE (data units) on the
+//!   observed texels, the unobserved ones and all, against the per-texel mean of the
+//!   training maps as the trivial completion.
 //! * 3D route: the front half (`z` above the centre of its bounding box) of a held-out
-//!   synthetic scan → `invert_points` on that subject's ground-truth coarse head (its
-//!   `flame.ply` in the template's UV layout) → the completed head, scored by the mean
-//!   distance from the observed points and from the ground-truth displaced head (all of
-//!   it, back and hair included) to the surface, against the bare coarse head.
+//!   synthetic scan → `invert_points` on that subject's coarse head (its `flame.ply`, fitted
+//!   to the scan unless the demo runs with the oracle's ground truth, in the template's UV
+//!   layout) → the completed head, scored by the mean distance from the observed points and
+//!   from the ground-truth displaced head (all of it, back and hair included) to the
+//!   surface, against the bare coarse head.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use glam::Vec3;
-use hc_gan::dataset::{Normalization, list_maps, read_map};
+use hc_gan::dataset::Normalization;
 use hc_gan::train::run::{normalization_path, write_grid_png_values};
 use hc_geom::TriMesh;
 use hc_geom::io::{PlyEncoding, read_mesh, write_mesh, write_npy, write_ply};
 use hc_invert::points::mean_point_distance;
-use indicatif::{ProgressBar, ProgressStyle};
 use ndarray::{ArrayD, IxDyn};
 use rand::{Rng, SeedableRng, rngs::StdRng};
 use serde::Serialize;
 
-use crate::cli::invert::{InvertArgs, LossArg, TermArg, invert, mean_map, mse, write_render};
+use crate::pipeline::invert::{
+    InvertOptions, InvertTarget, Inverted, invert, mean_map, mse, write_render,
+};
+use crate::pipeline::progress::ProgressSink;
 use crate::report::{Series, line_plot_png};
 
 /// What the inversion stage reports.
@@ -78,8 +82,10 @@ pub struct InversionOptions<'a> {
     pub root: &'a Path,
     /// The trained run.
     pub run: &'a Path,
-    /// The training maps (the UV target is the first; the mean map is theirs).
+    /// The training maps (the mean map is theirs).
     pub maps: &'a Path,
+    /// The UV route's target: a map none of the training maps is.
+    pub target_map: &'a Path,
     /// The synthetic dataset's folder (its `template.obj`: the coarse head with UVs).
     pub data: &'a Path,
     /// The held-out synthetic set (the 3D route's scan).
@@ -94,52 +100,40 @@ pub struct InversionOptions<'a> {
 }
 
 /// Run both routes into `out` (`out/uv/`, `out/points/`).
-pub fn run(out: &Path, o: &InversionOptions) -> anyhow::Result<InversionSummary> {
-    let uv = uv_route(&out.join("uv"), o).context("inversion, UV route")?;
+pub fn run(
+    out: &Path,
+    o: &InversionOptions,
+    progress: &dyn ProgressSink,
+) -> anyhow::Result<InversionSummary> {
+    let uv = uv_route(&out.join("uv"), o, progress).context("inversion, UV route")?;
     let points = if o.points_steps > 0 {
-        Some(points_route(&out.join("points"), o).context("inversion, 3D route")?)
+        Some(points_route(&out.join("points"), o, progress).context("inversion, 3D route")?)
     } else {
         None
     };
     Ok(InversionSummary { uv, points })
 }
 
-fn spinner(what: &str) -> anyhow::Result<ProgressBar> {
-    let bar = ProgressBar::new_spinner().with_style(
-        ProgressStyle::with_template("invert {spinner} {msg} [{elapsed}]")
-            .map_err(|e| anyhow::anyhow!("progress style: {e}"))?,
+/// One inversion of the run with the stage's seed, shown as a task of unknown length.
+fn run_inversion(
+    o: &InversionOptions,
+    options: InvertOptions,
+    what: &str,
+    progress: &dyn ProgressSink,
+) -> anyhow::Result<Inverted> {
+    progress.start(0, "invert", 0);
+    progress.advance(0, 0, what);
+    let device = hc_geom::backend::cpu_autodiff();
+    let inverted = invert(
+        &InvertOptions {
+            map_scale: o.map_scale,
+            seed: o.seed,
+            ..options
+        },
+        &device,
     );
-    bar.set_message(what.to_string());
-    bar.enable_steady_tick(std::time::Duration::from_millis(200));
-    Ok(bar)
-}
-
-fn args(o: &InversionOptions, out: &Path, steps: usize) -> InvertArgs {
-    InvertArgs {
-        run: o.run.to_path_buf(),
-        map: None,
-        mask: None,
-        points: None,
-        template: None,
-        map_scale: o.map_scale,
-        out: out.to_path_buf(),
-        steps,
-        w_plus: false,
-        fixed_noise: false,
-        optimize_noise: false,
-        noise_weight: 1e5,
-        region_map: None,
-        region: None,
-        loss: LossArg::L2,
-        lr: 0.1,
-        term: TermArg::Surface,
-        max_dist2: None,
-        prior: 1e-3,
-        data: None,
-        w_avg_samples: 10_000,
-        seed: o.seed,
-        json: false,
-    }
+    progress.finish(0);
+    inverted
 }
 
 fn relative(root: &Path, p: &Path) -> String {
@@ -175,14 +169,18 @@ fn plot_loss(dir: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn uv_route(out: &Path, o: &InversionOptions) -> anyhow::Result<UvInversion> {
+fn uv_route(
+    out: &Path,
+    o: &InversionOptions,
+    progress: &dyn ProgressSink,
+) -> anyhow::Result<UvInversion> {
     let start = std::time::Instant::now();
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let files = list_maps(o.maps)?;
-    let source = files
-        .first()
-        .with_context(|| format!("{}: no training maps", o.maps.display()))?;
-    let (c, h, w, truth) = read_map(source)?;
+    // Inputs beside the inversion's own (staged) output folder.
+    let inputs = out.with_file_name("uv_inputs");
+    std::fs::create_dir_all(&inputs).with_context(|| format!("creating {}", inputs.display()))?;
+    let source = o.target_map;
+    let map = hc_geom::uv::read_map(source, hc_geom::uv::WORKING_UNITS)?;
+    let (c, h, w, truth) = (map.channels(), map.height(), map.width(), map.to_f64());
     if h != w {
         bail!("{}: map is [{c}, {h}, {w}], not square", source.display());
     }
@@ -194,31 +192,42 @@ fn uv_route(out: &Path, o: &InversionOptions) -> anyhow::Result<UvInversion> {
     if !mask.iter().any(|&m| m) {
         mask[0] = true;
     }
-    let target = out.join("target.npy");
+    let target = inputs.join("target.npy");
     write_f32(&target, &[c, r, r], truth.iter().copied())?;
-    let mask_path = out.join("mask.npy");
+    let mask_path = inputs.join("mask.npy");
     write_f32(
         &mask_path,
         &[1, r, r],
         mask.iter().map(|&m| f64::from(u8::from(m))),
     )?;
-    let bar = spinner(&format!(
-        "UV route: {:.0}% of a training map's texels, {} steps",
-        100.0 * o.observed_fraction,
-        o.map_steps
-    ))?;
-    let summary = invert(&InvertArgs {
-        map: Some(target),
-        mask: Some(mask_path),
+    let options = InvertOptions {
         template: Some(o.data.join("template.obj")),
         data: Some(o.maps.to_path_buf()),
-        ..args(o, out, o.map_steps)
-    });
-    bar.finish_and_clear();
-    let summary = summary?;
-    let (cc, ch, cw, completed) = read_map(&out.join("map.npy"))?;
-    if (cc, ch, cw) != (c, r, r) {
-        bail!("the completed map is [{cc}, {ch}, {cw}], the target [{c}, {r}, {r}]");
+        steps: o.map_steps,
+        ..InvertOptions::new(
+            o.run.to_path_buf(),
+            InvertTarget::Map {
+                map: target,
+                mask: Some(mask_path),
+            },
+            out.to_path_buf(),
+        )
+    };
+    let what = format!(
+        "UV route: {:.0}% of a held-out map's texels, {} steps",
+        100.0 * o.observed_fraction,
+        o.map_steps
+    );
+    let Inverted {
+        summary,
+        map: completed,
+        ..
+    } = run_inversion(o, options, &what, progress)?;
+    if completed.len() != c * hw {
+        bail!(
+            "the completed map has {} values, the target [{c}, {r}, {r}]",
+            completed.len()
+        );
     }
     let norm = Normalization::load(&normalization_path(o.run))?;
     let (mean, _) = mean_map(Some(o.maps), &norm, c, r)?;
@@ -293,9 +302,15 @@ fn sub_mesh(mesh: &TriMesh, keep: impl Fn(Vec3) -> bool) -> anyhow::Result<TriMe
     Ok(TriMesh::new(positions, faces, None)?)
 }
 
-fn points_route(out: &Path, o: &InversionOptions) -> anyhow::Result<PointsInversion> {
+fn points_route(
+    out: &Path,
+    o: &InversionOptions,
+    progress: &dyn ProgressSink,
+) -> anyhow::Result<PointsInversion> {
     let start = std::time::Instant::now();
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    // Inputs beside the inversion's own (staged) output folder.
+    let inputs = out.with_file_name("points_inputs");
+    std::fs::create_dir_all(&inputs).with_context(|| format!("creating {}", inputs.display()))?;
     let leaf = first_scan(o.heldout)?;
     let scan = read_mesh(leaf.join("scan.ply"))?;
     let coarse = read_mesh(leaf.join("flame.ply"))?;
@@ -304,14 +319,14 @@ fn points_route(out: &Path, o: &InversionOptions) -> anyhow::Result<PointsInvers
     let layout = read_mesh(&layout_path)?;
     if layout.faces() != coarse.faces() {
         bail!(
-            "{}: the ground-truth head's faces differ from {}",
+            "{}: the coarse head's faces differ from {}",
             leaf.join("flame.ply").display(),
             layout_path.display()
         );
     }
     // The subject's coarse head in the generator's UV layout.
     let template = coarse.with_corner_uvs(layout.corner_uvs().map(<[_]>::to_vec))?;
-    let template_path = out.join("template.obj");
+    let template_path = inputs.join("template.obj");
     write_mesh(&template_path, &template)?;
     let bounds = scan.bounding_box().context("the held-out scan is empty")?;
     let centre = 0.5 * (bounds.min.z + bounds.max.z);
@@ -319,24 +334,29 @@ fn points_route(out: &Path, o: &InversionOptions) -> anyhow::Result<PointsInvers
     if observed.num_vertices() == 0 {
         bail!("{}: no front half", leaf.join("scan.ply").display());
     }
-    let observed_path = out.join("observed.ply");
+    let observed_path = inputs.join("observed.ply");
     write_ply(&observed_path, &observed, PlyEncoding::BinaryLittleEndian)?;
-    write_render(&out.join("observed.png"), &observed)?;
-    write_render(&out.join("truth.png"), &truth)?;
-    let bar = spinner(&format!(
+    write_render(&inputs.join("observed.png"), &observed)?;
+    write_render(&inputs.join("truth.png"), &truth)?;
+    let options = InvertOptions {
+        template: Some(template_path),
+        steps: o.points_steps,
+        ..InvertOptions::new(
+            o.run.to_path_buf(),
+            InvertTarget::Points {
+                points: observed_path,
+            },
+            out.to_path_buf(),
+        )
+    };
+    let what = format!(
         "3D route: front half of a held-out scan ({} points), {} steps",
         observed.num_vertices(),
         o.points_steps
-    ))?;
-    let summary = invert(&InvertArgs {
-        points: Some(observed_path),
-        template: Some(template_path),
-        ..args(o, out, o.points_steps)
-    });
-    bar.finish_and_clear();
-    let summary = summary?;
+    );
+    let Inverted { summary, head, .. } = run_inversion(o, options, &what, progress)?;
     plot_loss(out)?;
-    let fitted = read_mesh(out.join("mesh.obj"))?;
+    let fitted = head.context("the 3D route returned no head")?;
     let mm = 1e3; // FLAME metres → mm
     Ok(PointsInversion {
         scan: relative(o.root, &leaf.join("scan.ply")),

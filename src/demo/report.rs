@@ -140,7 +140,7 @@ pub fn write_index(out: &Path, summary: &DemoSummary) -> anyhow::Result<Vec<Stri
     let u = &summary.inversion.uv;
     writeln!(
         h,
-        "<h2>Inversion</h2>\n<h3>UV route</h3>\n<p>The training map <code>{}</code> seen on \
+        "<h2>Inversion</h2>\n<h3>UV route</h3>\n<p>The held-out map <code>{}</code> (a held-out scan, registered) seen on \
          {:.0}% of its texels (seeded at random, every channel), completed by projecting it \
          into the generator ({} steps, W, noise maps optimised).</p>",
         u.target,
@@ -181,12 +181,12 @@ pub fn write_index(out: &Path, summary: &DemoSummary) -> anyhow::Result<Vec<Stri
         h += "<div class=\"row\">";
         for (rel, caption) in [
             (
-                "inversion/points/observed.png",
+                "inversion/points_inputs/observed.png",
                 "observed: the scan's front half",
             ),
             ("inversion/points/render.png", "completed head"),
             (
-                "inversion/points/truth.png",
+                "inversion/points_inputs/truth.png",
                 "ground truth (displaced head)",
             ),
             (

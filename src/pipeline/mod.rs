@@ -3,13 +3,42 @@
 pub mod baseline;
 pub mod dataset;
 pub mod eval;
+pub mod fit;
 pub mod heads;
+pub mod invert;
+pub mod progress;
 pub mod register;
 pub mod sample;
+pub mod synth;
 
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
+
+/// A pipeline option outside its range. `option` is the field's name (the CLI turns it
+/// into its flag).
+#[derive(Debug, thiserror::Error)]
+#[error("{option} must be {range}, got {value}")]
+pub struct OptionOutOfRange {
+    pub option: &'static str,
+    pub range: &'static str,
+    pub value: String,
+}
+
+impl OptionOutOfRange {
+    /// `Err` of `option` = `value` for not being `range`.
+    pub fn err<T>(
+        option: &'static str,
+        range: &'static str,
+        value: impl ToString,
+    ) -> Result<T, Self> {
+        Err(OptionOutOfRange {
+            option,
+            range,
+            value: value.to_string(),
+        })
+    }
+}
 
 /// A fresh hidden sibling folder `.NAME.partial-PID` to stage the folder `dest` in: write
 /// everything there, then rename it onto `dest`, so a folder that exists is complete.

@@ -31,10 +31,10 @@ use hc_geom::uv::{
     vertex_mask_from_uv_mask, write_map,
 };
 use hc_optim::register::{LossRecord, Registration, RegistrationConfig, Scan, Stage};
-use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 
 use super::dataset::{ScanEntry, Shard, discover_scans};
+use super::progress::ProgressSink;
 use super::staging_dir;
 use crate::report::{Series, line_plot_png};
 
@@ -749,11 +749,21 @@ pub fn clear_stale_staging(out: &Path, entries: &[ScanEntry]) -> StaleStaging {
     stale
 }
 
+/// A shard's output folder already holds finished registrations and the caller did not
+/// ask to resume.
+#[derive(Debug, thiserror::Error)]
+#[error("{}: {count} scan(s) of this shard are already registered there", out.display())]
+pub struct AlreadyRegistered {
+    pub out: PathBuf,
+    pub count: usize,
+}
+
 /// Register this shard's scans of `data` into `out`. Finished scans (their folder has a
-/// `result.json`) are skipped with `resume` and refused without it; a failing scan is
-/// reported and the others go on; a scan whose output folder exists without a
-/// `result.json` fails and the folder is left as it is. Staging folders that killed runs
-/// left are cleared first ([`clear_stale_staging`]). Writes the summary and returns it.
+/// `result.json`) are skipped with `resume` and refused without it ([`AlreadyRegistered`]);
+/// a failing scan is reported and the others go on; a scan whose output folder exists
+/// without a `result.json` fails and the folder is left as it is. Staging folders that
+/// killed runs left are cleared first ([`clear_stale_staging`]). Progress: the scans at
+/// level 0, one scan's iterations at level 1. Writes the summary and returns it.
 pub fn register_dataset(
     data: &Path,
     out: &Path,
@@ -761,6 +771,7 @@ pub fn register_dataset(
     resume: bool,
     options: &RegisterOptions,
     device: &burn::tensor::Device,
+    progress: &dyn ProgressSink,
 ) -> anyhow::Result<DatasetSummary> {
     options.validate()?;
     let entries = shard.select(&discover_scans(data)?);
@@ -770,41 +781,38 @@ pub fn register_dataset(
         .map(|e| dest(e).join("result.json").is_file())
         .collect();
     if !resume && finished.iter().any(|f| *f) {
-        bail!(
-            "{}: {} scan(s) of this shard are already registered there; pass --resume to \
-             skip them, or choose another output folder",
-            out.display(),
-            finished.iter().filter(|f| **f).count()
-        );
+        return Err(AlreadyRegistered {
+            out: out.to_path_buf(),
+            count: finished.iter().filter(|f| **f).count(),
+        }
+        .into());
     }
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let stale = clear_stale_staging(out, &entries);
     for p in &stale.removed {
-        eprintln!("removed {}: staged by a run that was stopped", p.display());
+        progress.note(&format!(
+            "removed {}: staged by a run that was stopped",
+            p.display()
+        ));
     }
     for p in &stale.kept {
-        eprintln!(
+        progress.note(&format!(
             "left {} alone: its process is running or it holds other files",
             p.display()
-        );
+        ));
     }
-    let bars = MultiProgress::new();
-    let style = |t: &str| ProgressStyle::with_template(t).map_err(|e| anyhow::anyhow!("{e}"));
-    let scans_bar = bars.add(ProgressBar::new(entries.len() as u64));
-    scans_bar.set_style(style("scans {bar:30} {pos}/{len} {msg} [{elapsed}<{eta}]")?);
+    progress.start(0, "scans", entries.len() as u64);
     let (one, two) = options.registration.runs();
     let iterations = one as usize * options.registration.stage1.iterations
         + two as usize * options.registration.stage2.iterations;
-    let iter_bar = bars.add(ProgressBar::new(iterations as u64));
-    iter_bar.set_style(style("{prefix} {bar:30} {pos}/{len} loss {msg}")?);
     let mut reports = Vec::with_capacity(entries.len());
-    for (entry, done) in entries.iter().zip(finished) {
-        scans_bar.set_message(entry.id());
+    for (k, (entry, done)) in entries.iter().zip(finished).enumerate() {
+        progress.advance(0, k as u64, &entry.id());
         let report = if done {
             skipped(entry, &dest(entry))
         } else if dest(entry).exists() {
             let message = format!("{}: {NOT_A_REGISTRATION}", dest(entry).display());
-            bars.suspend(|| eprintln!("{}: failed: {message}", entry.id()));
+            progress.note(&format!("{}: failed: {message}", entry.id()));
             ScanReport {
                 subject: entry.subject.clone(),
                 expression: entry.expression.clone(),
@@ -813,19 +821,22 @@ pub fn register_dataset(
                 ..ScanReport::default()
             }
         } else {
-            iter_bar.reset();
+            progress.start(1, "stage 1", iterations as u64);
             let t = Instant::now();
-            register_scan(entry, &dest(entry), options, device, |stage, r| {
-                iter_bar.set_prefix(match stage {
-                    Stage::One => "stage 1",
-                    Stage::Two => "stage 2",
-                });
-                iter_bar.set_message(format!("{:.4}", r.total));
-                iter_bar.inc(1);
-            })
-            .unwrap_or_else(|e| {
+            let mut step = 0u64;
+            let mut current = Stage::One;
+            let report = register_scan(entry, &dest(entry), options, device, |stage, r| {
+                if stage != current {
+                    current = stage;
+                    progress.start(1, "stage 2", iterations as u64);
+                }
+                step += 1;
+                progress.advance(1, step, &format!("loss {:.4}", r.total));
+            });
+            progress.finish(1);
+            report.unwrap_or_else(|e| {
                 let message = format!("{:#}", e);
-                bars.suspend(|| eprintln!("{}: failed: {message}", entry.id()));
+                progress.note(&format!("{}: failed: {message}", entry.id()));
                 ScanReport {
                     subject: entry.subject.clone(),
                     expression: entry.expression.clone(),
@@ -837,10 +848,9 @@ pub fn register_dataset(
             })
         };
         reports.push(report);
-        scans_bar.inc(1);
     }
-    iter_bar.finish_and_clear();
-    scans_bar.finish_and_clear();
+    progress.advance(0, entries.len() as u64, "");
+    progress.finish(0);
     let summary = DatasetSummary {
         data: data.to_path_buf(),
         out: out.to_path_buf(),

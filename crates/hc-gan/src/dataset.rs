@@ -27,9 +27,13 @@ pub struct Normalization {
     std: Vec<f64>,
 }
 
+/// The smallest standard deviation a channel is divided by: below it (a constant channel, or
+/// statistics from a hostile file) normalised values would overflow the f32 tensors.
+pub const MIN_STD: f64 = 1e-12;
+
 impl Normalization {
     /// Statistics of `mean.len()` channels, validated: as many stds as means, at least one
-    /// channel, every mean finite, every std finite and positive.
+    /// channel, every mean finite, every std finite and at least [`MIN_STD`].
     pub fn new(mean: Vec<f64>, std: Vec<f64>) -> Result<Self> {
         if mean.is_empty() {
             return Err(GanError::Data(
@@ -49,9 +53,9 @@ impl Normalization {
                 mean[c]
             )));
         }
-        if let Some(c) = std.iter().position(|s| !(s.is_finite() && *s > 0.0)) {
+        if let Some(c) = std.iter().position(|s| !(s.is_finite() && *s >= MIN_STD)) {
             return Err(GanError::Data(format!(
-                "normalisation std of channel {c} is {}, must be finite and positive",
+                "normalisation std of channel {c} is {}, must be finite and at least {MIN_STD:e}",
                 std[c]
             )));
         }
@@ -152,13 +156,6 @@ pub struct MapDataset {
     pub normalization: Normalization,
 }
 
-/// One map file as the dataset reads it: [`hc_geom::uv::read_map`] in working units, as
-/// `(C, H, W, values)` in f64.
-pub fn read_map(path: &Path) -> Result<(usize, usize, usize, Vec<f64>)> {
-    let m = hc_geom::uv::read_map(path, WORKING_UNITS)?;
-    Ok((m.channels(), m.height(), m.width(), m.to_f64()))
-}
-
 /// The map files of a folder, sorted by name.
 pub fn list_maps(dir: &Path) -> Result<Vec<PathBuf>> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
@@ -210,7 +207,7 @@ impl MapDataset {
         // A constant channel keeps unit scale instead of dividing by zero.
         let std: Vec<f64> = var
             .iter()
-            .map(|v| if v.sqrt() > 1e-12 { v.sqrt() } else { 1.0 })
+            .map(|v| if v.sqrt() >= MIN_STD { v.sqrt() } else { 1.0 })
             .collect();
         let normalization = Normalization::new(mean, std)?;
         let maps = maps
@@ -231,7 +228,8 @@ impl MapDataset {
         let first = files
             .first()
             .ok_or_else(|| GanError::format(dir, "no .npy or .png maps in the folder"))?;
-        let (c, h, w, _) = read_map(first)?;
+        let m = hc_geom::uv::read_map(first, WORKING_UNITS)?;
+        let (c, h, w) = (m.channels(), m.height(), m.width());
         if h != w || !h.is_power_of_two() {
             return Err(GanError::format(
                 first,
@@ -240,14 +238,15 @@ impl MapDataset {
         }
         let mut maps = Vec::with_capacity(files.len());
         for f in &files {
-            let (c2, h2, w2, v) = read_map(f)?;
+            let m = hc_geom::uv::read_map(f, WORKING_UNITS)?;
+            let (c2, h2, w2) = (m.channels(), m.height(), m.width());
             if (c2, h2, w2) != (c, h, w) {
                 return Err(GanError::format(
                     f,
                     format!("shape {c2}×{h2}×{w2} differs from {c}×{h}×{w} of the first map"),
                 ));
             }
-            maps.push(v);
+            maps.push(m.to_f64());
         }
         MapDataset::from_raw(maps, c, h)
     }
@@ -328,6 +327,10 @@ mod tests {
         assert!(e.contains("std of channel 1 is 0"), "{e}");
         let e = message(Normalization::new(vec![0.0; 2], vec![-2.0, 1.0]));
         assert!(e.contains("std of channel 0 is -2"), "{e}");
+        // A subnormal std would overflow every normalised value.
+        let e = message(Normalization::new(vec![0.0; 2], vec![1.0, 1e-300]));
+        assert!(e.contains("std of channel 1 is 1e-300"), "{e}");
+        assert!(Normalization::new(vec![0.0], vec![MIN_STD]).is_ok());
 
         let dir = tempfile::tempdir().unwrap();
         let write = |name: &str, text: &str| {

@@ -8,6 +8,7 @@ use burn::tensor::{Device, Tensor};
 use rand::rngs::StdRng;
 
 use crate::config::{GeneratorConfig, channels_at};
+use crate::error::GanError;
 use crate::layers::act::lrelu_slope_mask;
 use crate::layers::act::{LRELU_GAIN, bias_act};
 use crate::layers::fir::{upsample2d, upsample2d_adjoint};
@@ -16,6 +17,14 @@ use crate::layers::modconv_vjp::modulated_conv2d_vjp;
 use crate::layers::noise::random_noise;
 use crate::layers::{EqualizedLinear, NoiseMode};
 use crate::rng::{normal_tensor, tensor_from_f64};
+
+/// The noise one synthesis layer adds: what a [`NoiseMode`] gives, or a given map
+/// `[1 or B, 1, R, R]` (the projector's optimised noise).
+#[derive(Clone, Debug)]
+pub enum LayerNoise {
+    Mode(NoiseMode),
+    Map(Tensor<4>),
+}
 
 /// Modulated 3×3 convolution + noise + bias + leaky ReLU (`SynthesisLayer`).
 #[derive(Module, Debug)]
@@ -89,6 +98,17 @@ impl SynthesisLayer {
         noise: NoiseMode,
         rng: &mut StdRng,
     ) -> (Tensor<4>, LayerTape) {
+        self.forward_with_noise(x, w, LayerNoise::Mode(noise), rng)
+    }
+
+    /// [`Self::forward_with_tape`] with the noise given as a [`LayerNoise`].
+    pub fn forward_with_noise(
+        &self,
+        x: Tensor<4>,
+        w: Tensor<2>,
+        noise: LayerNoise,
+        rng: &mut StdRng,
+    ) -> (Tensor<4>, LayerTape) {
         let styles = self.affine.forward(w);
         let mut y = modulated_conv2d(
             x.clone(),
@@ -102,14 +122,17 @@ impl SynthesisLayer {
         let r = self.resolution;
         let strength = self.noise_strength.val().reshape([1, 1, 1, 1]);
         match noise {
-            NoiseMode::Random => {
+            LayerNoise::Mode(NoiseMode::Random) => {
                 let device = y.device();
                 y = y + random_noise(rng, b, r, &device) * strength;
             }
-            NoiseMode::Const => {
+            LayerNoise::Mode(NoiseMode::Const) => {
                 y = y + self.noise_const.val().reshape([1, 1, r, r]) * strength;
             }
-            NoiseMode::None => {}
+            LayerNoise::Mode(NoiseMode::None) => {}
+            LayerNoise::Map(map) => {
+                y = y + map * strength;
+            }
         }
         let c = self.bias.val().dims()[0];
         let pre = y + self.bias.val().reshape([1, c, 1, 1]);
@@ -262,6 +285,21 @@ impl SynthesisBlock {
         noise: NoiseMode,
         rng: &mut StdRng,
     ) -> (Tensor<4>, Tensor<4>, BlockTape) {
+        let mode = LayerNoise::Mode(noise);
+        self.forward_with_noise(x, img, ws, [mode.clone(), mode], rng)
+    }
+
+    /// [`Self::forward_with_tape`] with each layer's noise given: `noise[0]` for the
+    /// upsampling convolution (unused in the 4×4 block), `noise[1]` for the second.
+    pub fn forward_with_noise(
+        &self,
+        x: Option<Tensor<4>>,
+        img: Option<Tensor<4>>,
+        ws: Tensor<3>,
+        noise: [LayerNoise; 2],
+        rng: &mut StdRng,
+    ) -> (Tensor<4>, Tensor<4>, BlockTape) {
+        let [noise0, noise1] = noise;
         let [b, n, d] = ws.dims();
         let w_at = |i: usize| ws.clone().narrow(1, i, 1).reshape([b, d]);
         let x = match (&self.const_input, x) {
@@ -279,12 +317,12 @@ impl SynthesisBlock {
         };
         let (x, conv0_tape) = match &self.conv0 {
             Some(conv0) => {
-                let (x, t0) = conv0.forward_with_tape(x, w_at(0), noise, rng);
+                let (x, t0) = conv0.forward_with_noise(x, w_at(0), noise0, rng);
                 (x, Some(t0))
             }
             None => (x, None),
         };
-        let (x, conv1_tape) = self.conv1.forward_with_tape(x, w_at(n - 2), noise, rng);
+        let (x, conv1_tape) = self.conv1.forward_with_noise(x, w_at(n - 2), noise1, rng);
         let (y, torgb_tape) = self.torgb.forward_with_tape(x.clone(), w_at(n - 1));
         let img = match img {
             Some(img) => upsample2d(img) + y,
@@ -404,14 +442,99 @@ impl SynthesisNetwork {
         noise: NoiseMode,
         rng: &mut StdRng,
     ) -> (Tensor<4>, SynthesisTape) {
+        self.run(ws, |_| LayerNoise::Mode(noise), rng)
+    }
+
+    /// The noise-carrying layers in evaluation order (per block: the upsampling
+    /// convolution, then the second convolution): the order of [`Self::forward_with_noise`]'s
+    /// maps.
+    pub fn noise_layers(&self) -> Vec<&SynthesisLayer> {
+        let mut out = Vec::new();
+        for blk in &self.blocks {
+            if let Some(c0) = &blk.conv0 {
+                out.push(c0);
+            }
+            out.push(&blk.conv1);
+        }
+        out
+    }
+
+    /// Each noise layer's stored buffer as `[1, 1, R, R]` (detached):
+    /// [`Self::forward_with_noise`] with these equals [`NoiseMode::Const`].
+    pub fn const_noise_maps(&self) -> Vec<Tensor<4>> {
+        self.noise_layers()
+            .into_iter()
+            .map(|l| {
+                let r = l.resolution;
+                l.noise_const.val().detach().reshape([1, 1, r, r])
+            })
+            .collect()
+    }
+
+    /// `G_synth(ws; noises)`: the synthesis with layer `k`'s noise `noises[k]` instead of a
+    /// mode's (stylegan2-ada-pytorch's projector optimises the `noise_const` buffers this way).
+    ///
+    /// `ws`: `[B, num_ws, w_dim]`; `noises`: one `[1 or B, 1, R_k, R_k]` map per noise layer
+    /// in [`Self::noise_layers`] order → `[B, C, R, R]`.
+    pub fn forward_with_noise(
+        &self,
+        ws: Tensor<3>,
+        noises: &[Tensor<4>],
+    ) -> Result<Tensor<4>, GanError> {
+        let layers = self.noise_layers();
+        if noises.len() != layers.len() {
+            return Err(GanError::Shape(format!(
+                "{} noise maps given, the generator has {} noise layers",
+                noises.len(),
+                layers.len()
+            )));
+        }
+        let [b, n, d] = ws.dims();
+        for (k, (map, l)) in noises.iter().zip(&layers).enumerate() {
+            let [nb, c, h, w] = map.dims();
+            if (nb != 1 && nb != b) || c != 1 || h != l.resolution || w != l.resolution {
+                return Err(GanError::Shape(format!(
+                    "noise map {k} is [{nb}, {c}, {h}, {w}], expected [1 or {b}, 1, {r}, {r}]",
+                    r = l.resolution
+                )));
+            }
+        }
+        if n != self.num_ws || d != self.w_dim {
+            return Err(GanError::Shape(format!(
+                "ws is [{b}, {n}, {d}], the generator takes [B, {}, {}]",
+                self.num_ws, self.w_dim
+            )));
+        }
+        // Given maps draw nothing: the generator is never asked for random noise.
+        let mut unused = <StdRng as rand::SeedableRng>::seed_from_u64(0);
+        Ok(self
+            .run(ws, |k| LayerNoise::Map(noises[k].clone()), &mut unused)
+            .0)
+    }
+
+    /// The forward pass with noise layer `k`'s noise `noise(k)`.
+    fn run(
+        &self,
+        ws: Tensor<3>,
+        noise: impl Fn(usize) -> LayerNoise,
+        rng: &mut StdRng,
+    ) -> (Tensor<4>, SynthesisTape) {
         let (mut x, mut img) = (None, None);
         let mut w_idx = 0;
+        let mut layer = 0;
         let mut tapes = Vec::with_capacity(self.blocks.len());
         for blk in &self.blocks {
             let n = blk.num_conv();
             let block_ws = ws.clone().narrow(1, w_idx, n + 1);
             w_idx += n;
-            let (xn, imgn, tape) = blk.forward_with_tape(x, img, block_ws, noise, rng);
+            let block_noise = if blk.conv0.is_some() {
+                layer += 2;
+                [noise(layer - 2), noise(layer - 1)]
+            } else {
+                layer += 1;
+                [LayerNoise::Mode(NoiseMode::None), noise(layer - 1)]
+            };
+            let (xn, imgn, tape) = blk.forward_with_noise(x, img, block_ws, block_noise, rng);
             x = Some(xn);
             img = Some(imgn);
             tapes.push(tape);

@@ -9,6 +9,7 @@ use hc_gan::pca::Pca;
 use hc_gan::rng::{normal_vec, to_f64_vec};
 use hc_gan::train::{Progress, TrainConfig, Trainer, sample, train_on};
 use hc_gan::{GanError, GeneratorConfig, checkpoint};
+use hc_geom::uv::{WORKING_UNITS, read_map};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
@@ -296,7 +297,8 @@ fn generate_writes_denormalised_maps() {
     let out = tempfile::tempdir().unwrap();
     let files = hc_gan::train::write_maps(&maps, c, r, out.path()).unwrap();
     assert_eq!(files.len(), 9, "4 maps, 4 previews, 1 grid");
-    let (c2, h2, _, v) = hc_gan::dataset::read_map(&files[0]).unwrap();
+    let m = read_map(&files[0], WORKING_UNITS).unwrap();
+    let (c2, h2, v) = (m.channels(), m.height(), m.to_f64());
     assert_eq!((c2, h2), (1, RES));
     assert!((v[3] - maps[0][3]).abs() < 1e-5);
 }
@@ -332,7 +334,8 @@ fn dataset_reads_npy_and_png16_and_normalises() {
         image::Luma([(y * 4 + x) as u16 * 1000])
     });
     img.save(pdir.path().join("m.png")).unwrap();
-    let (c, h, w, v) = hc_gan::dataset::read_map(&pdir.path().join("m.png")).unwrap();
+    let m = read_map(pdir.path().join("m.png"), WORKING_UNITS).unwrap();
+    let (c, h, w, v) = (m.channels(), m.height(), m.width(), m.to_f64());
     assert_eq!((c, h, w), (1, 4, 4));
     // The official encoding: working units `s/65535·40 − 20` (f32 storage).
     assert!(
@@ -347,7 +350,7 @@ fn dataset_reads_npy_and_png16_and_normalises() {
     assert!((raw[6] - v[6]).abs() < 1e-9);
     // Errors name the file.
     std::fs::write(pdir.path().join("bad.npy"), b"nope").unwrap();
-    let e = hc_gan::dataset::read_map(&pdir.path().join("bad.npy")).unwrap_err();
+    let e = read_map(pdir.path().join("bad.npy"), WORKING_UNITS).unwrap_err();
     assert!(e.to_string().contains("bad.npy"));
 }
 

@@ -12,7 +12,8 @@
 //!   optionally, the noise maps optimised as in the projector;
 //! - [`region`]: region transfer between two fitted heads (HeadCraft Fig. 8, right).
 //!
-//! [`synthesis`] evaluates the generator with explicit noise maps; [`layout`] holds the graph
+//! The generator runs with explicit noise maps through
+//! `hc_gan::synthesis::SynthesisNetwork::forward_with_noise`; [`layout`] holds the graph
 //! versions of the map-format conversions. Library code takes a `&Device` (autodiff).
 
 pub mod error;
@@ -22,7 +23,6 @@ pub mod points;
 pub mod project;
 pub mod region;
 pub mod schedule;
-pub mod synthesis;
 pub mod template;
 
 pub use error::{InvertError, Result};

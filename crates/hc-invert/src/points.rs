@@ -34,7 +34,6 @@ use crate::layout::MapLayout;
 use crate::noise::with_noise_penalty;
 use crate::project::{LatentSpace, LatentState, latent_to_ws, w_statistics};
 use crate::schedule::Schedule;
-use crate::synthesis::synthesize;
 use crate::template::UvTemplate;
 
 /// The data term from the observed points to the generated surface.
@@ -162,14 +161,16 @@ pub struct HeadGenerator<'a> {
 
 impl HeadGenerator<'_> {
     /// `[1, k, w_dim]` latent and one noise map per noise layer (see
-    /// [`crate::synthesis::synthesize`]) → (`[V, 3]` vertices, `[1, 3, H, W]` map in map
+    /// [`SynthesisNetwork::forward_with_noise`]) → (`[V, 3]` vertices, `[1, 3, H, W]` map in map
     /// units).
     pub fn vertices(
         &self,
         latent: Tensor<3>,
         noises: &[Tensor<4>],
     ) -> Result<(Tensor<2>, Tensor<4>)> {
-        let img = synthesize(self.net, latent_to_ws(latent, self.net.num_ws), noises)?;
+        let img = self
+            .net
+            .forward_with_noise(latent_to_ws(latent, self.net.num_ws), noises)?;
         let map = self.layout.to_uv_map(img, self.norm)?;
         let v = self.template.displaced(map.clone() / self.map_scale)?;
         Ok((v, map))

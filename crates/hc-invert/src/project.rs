@@ -22,7 +22,6 @@ use serde::{Deserialize, Serialize};
 use crate::error::{InvertError, Result, invalid};
 use crate::noise::{renormalize, with_noise_penalty};
 use crate::schedule::Schedule;
-use crate::synthesis::{const_noise_maps, noise_layers, synthesize};
 
 /// Which latent space is optimised.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -243,7 +242,7 @@ pub fn map_objective(
     loss: MapLoss,
     noise_weight: f64,
 ) -> Result<Objective> {
-    let map = synthesize(net, latent_to_ws(latent, net.num_ws), noises)?;
+    let map = net.forward_with_noise(latent_to_ws(latent, net.num_ws), noises)?;
     let data = target.distance(map.clone(), loss);
     let (total, noise) = with_noise_penalty(data.clone(), noises, noise_weight);
     Ok(Objective {
@@ -304,14 +303,14 @@ impl LatentState {
         let init: Vec<f64> = (0..k).flat_map(|_| w_avg.iter().copied()).collect();
         let latent = tensor_from_f64(init, [1, k, d], device).require_grad();
         let noises: Vec<Tensor<4>> = if optimize_noise {
-            noise_layers(net)
+            net.noise_layers()
                 .iter()
                 .map(|l| {
                     normal_tensor(rng, [1, 1, l.resolution, l.resolution], device).require_grad()
                 })
                 .collect()
         } else {
-            const_noise_maps(net)
+            net.const_noise_maps()
         };
         let n = noises.len();
         LatentState {
@@ -493,7 +492,7 @@ impl Projector {
             .iter()
             .map(|n| n.clone().detach())
             .collect();
-        let map = synthesize(net, ws, &noises)?;
+        let map = net.forward_with_noise(ws, &noises)?;
         let [_, c, r, _] = map.dims();
         Ok(Projection {
             space: self.config.space,

@@ -14,7 +14,6 @@ use hc_invert::layout::join_halves;
 use hc_invert::noise::noise_regularizer;
 use hc_invert::points::{HeadGenerator, PointTarget, WPrior, points_objective};
 use hc_invert::project::{MapLoss, MapTarget, map_objective};
-use hc_invert::synthesis::{const_noise_maps, noise_layers};
 use hc_invert::{PointTerm, UvTemplate};
 use proptest::prelude::*;
 use rand::SeedableRng;
@@ -75,7 +74,7 @@ proptest! {
             randn(seed + 1, [1, 2, 8, 8], &d),
             Some(randn(seed + 2, [1, 1, 8, 8], &d).greater_elem(0.0).float()),
         ).unwrap();
-        let noises: Vec<Tensor<4>> = noise_layers(net)
+        let noises: Vec<Tensor<4>> = net.noise_layers()
             .iter()
             .enumerate()
             .map(|(k, l)| randn(seed + 10 + k as u64, [1, 1, l.resolution, l.resolution], &d))
@@ -214,9 +213,11 @@ fn points_objective_gradient_wrt_w() {
         w_std: 1.3,
         weight: 0.1,
     };
-    let fixed = const_noise_maps(&g.synthesis);
+    let fixed = g.synthesis.const_noise_maps();
     // Optimised noise maps (N(0, 1) draws) with the projector's regulariser, weight 1e2.
-    let drawn: Vec<Tensor<4>> = noise_layers(&g.synthesis)
+    let drawn: Vec<Tensor<4>> = g
+        .synthesis
+        .noise_layers()
         .iter()
         .enumerate()
         .map(|(k, l)| randn(40 + k as u64, [1, 1, l.resolution, l.resolution], &d))

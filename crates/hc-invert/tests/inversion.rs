@@ -17,7 +17,6 @@ use hc_gan::metrics::{RandomFeatures, map_median_bandwidth, map_mmd2};
 use hc_gan::rng::{normal_tensor, tensor_from_f64, to_f64_vec};
 use hc_gan::{Generator, GeneratorConfig, NoiseMode, checkpoint};
 use hc_invert::project::latent_to_ws;
-use hc_invert::synthesis::{const_noise_maps, synthesize};
 use hc_invert::{
     LatentSpace, MapLayout, MapLoss, MapTarget, PointTerm, PointsConfig, PointsInverter,
     ProjectConfig, Schedule, UvTemplate, blend_regions, invert_points, project,
@@ -85,14 +84,21 @@ fn explicit_noise_synthesis_matches_the_generator_with_const_noise() {
     let a = g
         .synthesis
         .forward(ws.clone(), NoiseMode::Const, &mut StdRng::seed_from_u64(0));
-    let b = synthesize(&g.synthesis, ws, &const_noise_maps(&g.synthesis)).unwrap();
-    let (a, b) = (to_f64_vec(a).unwrap(), to_f64_vec(b).unwrap());
-    let diff = a
-        .iter()
-        .zip(&b)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f64::max);
-    assert!(diff < 1e-6, "max diff {diff}");
+    let maps = g.synthesis.const_noise_maps();
+    let b = g.synthesis.forward_with_noise(ws.clone(), &maps).unwrap();
+    // One forward pass serves both: the same operations, so the same bits.
+    assert_eq!(to_f64_vec(a).unwrap(), to_f64_vec(b).unwrap());
+    // Any maps of the right shapes run; a missing or mis-sized one is an error, not a panic.
+    let doubled: Vec<_> = maps.iter().map(|m| m.clone() * 2.0).collect();
+    assert!(g.synthesis.forward_with_noise(ws.clone(), &doubled).is_ok());
+    assert!(
+        g.synthesis
+            .forward_with_noise(ws.clone(), &maps[1..])
+            .is_err()
+    );
+    let mut wrong = maps.clone();
+    wrong[0] = Tensor::zeros([1, 1, 3, 3], &d);
+    assert!(g.synthesis.forward_with_noise(ws, &wrong).is_err());
 }
 
 fn config(steps: usize, space: LatentSpace) -> ProjectConfig {
@@ -373,12 +379,10 @@ fn points_inversion_lowers_the_observed_distance_and_completes_the_head() {
     let layout = MapLayout::Halves;
     let z = normal_tensor(&mut StdRng::seed_from_u64(77), [1, 16], &d);
     let w = g.mapping.forward(z).reshape([1, 1, 16]);
-    let img = synthesize(
-        &g.synthesis,
-        latent_to_ws(w, g.num_ws()),
-        &const_noise_maps(&g.synthesis),
-    )
-    .unwrap();
+    let img = g
+        .synthesis
+        .forward_with_noise(latent_to_ws(w, g.num_ws()), &g.synthesis.const_noise_maps())
+        .unwrap();
     let truth = template
         .displaced(layout.to_uv_map(img, &norm).unwrap())
         .unwrap();
@@ -440,12 +444,10 @@ fn points_inversion_optimises_the_noise_maps_and_keeps_them_normalised() {
     let layout = MapLayout::Halves;
     let z = normal_tensor(&mut StdRng::seed_from_u64(77), [1, 16], &d);
     let w = g.mapping.forward(z).reshape([1, 1, 16]);
-    let img = synthesize(
-        &g.synthesis,
-        latent_to_ws(w, g.num_ws()),
-        &const_noise_maps(&g.synthesis),
-    )
-    .unwrap();
+    let img = g
+        .synthesis
+        .forward_with_noise(latent_to_ws(w, g.num_ws()), &g.synthesis.const_noise_maps())
+        .unwrap();
     let truth = template
         .displaced(layout.to_uv_map(img, &norm).unwrap())
         .unwrap();
@@ -460,7 +462,7 @@ fn points_inversion_optimises_the_noise_maps_and_keeps_them_normalised() {
     };
     let mut inv = PointsInverter::new(&g, &norm, layout, &template, &front, &cfg, &d).unwrap();
     let start = inv.noises().unwrap();
-    assert_eq!(start.len(), const_noise_maps(&g.synthesis).len());
+    assert_eq!(start.len(), g.synthesis.const_noise_maps().len());
     let mut changed = 0.0f64;
     for _ in 0..cfg.steps {
         inv.step().unwrap();
@@ -511,7 +513,9 @@ fn points_inversion_optimises_the_noise_maps_and_keeps_them_normalised() {
     )
     .unwrap();
     assert!(!fixed.noise_optimized);
-    let buffers: Vec<Vec<f64>> = const_noise_maps(&g.synthesis)
+    let buffers: Vec<Vec<f64>> = g
+        .synthesis
+        .const_noise_maps()
         .into_iter()
         .map(|t| to_f64_vec(t).unwrap())
         .collect();

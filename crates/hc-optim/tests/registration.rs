@@ -244,8 +244,10 @@ fn the_config_round_trips_through_toml_with_paper_defaults() {
 fn configs_with_non_finite_or_negative_numbers_are_refused_naming_the_field() {
     assert!(RegistrationConfig::default().validate().is_ok());
     type Spoil = fn(&mut RegistrationConfig);
-    let bad: [(&str, Spoil); 5] = [
+    let bad: [(&str, Spoil); 6] = [
         ("working_scale", |c| c.working_scale = f32::NAN),
+        // A bound on the work a config file can ask for.
+        ("stage2: iterations", |c| c.stage2.iterations = usize::MAX),
         ("weak_regularisation", |c| c.weak_regularisation = -1.0),
         ("stage1: learning_rate", |c| c.stage1.learning_rate = 0.0),
         ("stage2: edge_weight", |c| {

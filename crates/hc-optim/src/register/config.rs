@@ -5,6 +5,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{OptimError, Result};
 
+/// The most Adam iterations a stage may run (the paper runs 1000): a bound on the work a
+/// config file can ask for.
+pub const MAX_ITERATIONS: usize = 1_000_000;
+
 /// One Adam stage: its iterations, learning rate, loss weights and pruning thresholds (all
 /// in working units, see [`RegistrationConfig::working_scale`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -67,6 +71,12 @@ impl StageConfig {
     /// Finite positive learning rate, finite non-negative weights, thresholds and initial
     /// spread: anything else makes every step NaN or prunes nothing meaningfully.
     pub fn validate(&self) -> Result<()> {
+        if self.iterations > MAX_ITERATIONS {
+            return Err(OptimError::InvalidArgument(format!(
+                "iterations must be at most {MAX_ITERATIONS}, got {}",
+                self.iterations
+            )));
+        }
         if !(self.learning_rate.is_finite() && self.learning_rate > 0.0) {
             return Err(OptimError::InvalidArgument(format!(
                 "learning_rate must be finite and positive, got {}",

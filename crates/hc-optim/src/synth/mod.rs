@@ -394,7 +394,8 @@ fn points_array(p: &[Vec3]) -> Result<ndarray::ArrayD<f32>> {
 
 impl SyntheticScan {
     /// Write the sample into `dir` in the NPHM layout's leaf folder: `scan.ply`,
-    /// `flame.ply` (the ground-truth coarse head), `gt_dense.ply` (the displaced dense
+    /// `gt_flame.ply` (the ground-truth coarse head: the layout's `flame.ply`, the coarse
+    /// head registration starts from, is a fit to the scan, made by the caller), `gt_dense.ply` (the displaced dense
     /// surface), `gt_displacement.npy` `[V_dense, 3]`, `scan_clean.npy` `[V_scan, 3]`,
     /// `scan_outlier.npy` `[V_scan]` (u8), `landmarks.npy` `[L, 3]` (reported, noisy),
     /// `landmarks_true.npy`, `ground_truth.json` and `preview.png` (front and side views
@@ -413,7 +414,7 @@ impl SyntheticScan {
             PlyEncoding::BinaryLittleEndian,
         )?;
         write_ply(
-            dir.join("flame.ply"),
+            dir.join("gt_flame.ply"),
             &self.coarse,
             PlyEncoding::BinaryLittleEndian,
         )?;
@@ -464,7 +465,7 @@ impl SyntheticScan {
                 .fold(0.0, f32::max),
             files: [
                 "scan.ply",
-                "flame.ply",
+                "gt_flame.ply",
                 "gt_dense.ply",
                 "gt_displacement.npy",
                 "scan_clean.npy",
