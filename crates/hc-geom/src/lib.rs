@@ -9,6 +9,7 @@
 //! the graph as int index tensors.
 
 pub mod backend;
+pub mod depth;
 pub mod diff;
 pub mod error;
 pub mod gradcheck;
