@@ -140,7 +140,7 @@ fn invert_a_map_and_a_point_cloud_with_a_tiny_run() {
     let mesh = hc_geom::io::read_mesh(out_full.join("mesh.obj")).unwrap();
     assert_eq!(mesh.num_vertices(), head.template.mesh.num_vertices());
 
-    // 30 % of the texels: only the observed error.
+    // 30 % of the texels: the observed error, and the hidden one since the map holds them.
     let mask = tmp.join("mask.npy");
     let m = ndarray::ArrayD::from_shape_fn(vec![8, 8], |ix| {
         ((ix[0] * 8 + ix[1]) % 10 < 3) as u8 as f32
@@ -163,6 +163,10 @@ fn invert_a_map_and_a_point_cloud_with_a_tiny_run() {
     let sum = ok(&headcraft(&args));
     assert!(sum["error_observed"].as_f64().unwrap().is_finite());
     assert!(sum.get("error_all").is_none());
+    let hidden = &sum["error_hidden"];
+    assert_eq!(hidden["values"].as_u64(), Some(6 * 43));
+    assert!(hidden["completed"].as_f64().unwrap().is_finite());
+    assert!(hidden["mean_map"].as_f64().unwrap().is_finite());
     let frac = sum["observed_fraction"].as_f64().unwrap();
     assert!((frac - 0.3).abs() < 0.05, "{frac}");
     assert_eq!(sum["space"], "wplus");

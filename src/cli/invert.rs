@@ -149,6 +149,10 @@ pub struct InvertSummary {
     pub error_mean_map: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub mean_map: Option<String>,
+    /// Map route, a mask hiding values the target holds: MSE of the completed map and of
+    /// the mean map on those hidden values.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error_hidden: Option<hc_invert::HiddenError>,
     /// Region route: MSE of the `--region-map` fit on its observed texels.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub error_region_observed: Option<f64>,
@@ -182,6 +186,9 @@ impl Report for InvertSummary {
                 "; region fit {e:.4e}, {:.1} % of the values transferred",
                 100.0 * f
             );
+        }
+        if let Some(h) = &self.error_hidden {
+            s += &format!("; hidden {:.4e} (mean map {:.4e})", h.completed, h.mean_map);
         }
         if let (Some(a), Some(m)) = (self.error_all, self.error_mean_map) {
             s += &format!("; all texels {a:.4e} (mean map {m:.4e})");
@@ -520,15 +527,14 @@ fn invert_map(
         files.extend(write_mesh_outputs(out, &mesh, &uv, dims)?);
     }
 
-    let (error_all, error_mean_map, mean_map) = if complete {
+    let hides_values = (0..c * hw).any(|i| !observed(i) && raw[i].is_finite());
+    let (error_all, error_mean_map, mean_map, error_hidden) = if complete || hides_values {
         let (mean, source) = mean_map(args.data.as_deref(), norm, c, r)?;
-        (
-            Some(mse(&completed, raw, |_| true)),
-            Some(mse(&mean, raw, |_| true)),
-            Some(source),
-        )
+        let hidden = hc_invert::hidden_error(&completed, &mean, raw, observed)?;
+        let all = |m: &[f64]| complete.then(|| mse(m, raw, |_| true));
+        (all(&completed), all(&mean), Some(source), hidden)
     } else {
-        (None, None, None)
+        (None, None, None, None)
     };
     let seen = (0..c * hw).filter(|&i| observed(i)).count();
     Ok(InvertSummary {
@@ -542,6 +548,7 @@ fn invert_map(
         error_all,
         error_mean_map,
         mean_map,
+        error_hidden,
         error_region_observed: None,
         region_fraction: None,
         observed_fraction: Some(seen as f64 / (c * hw) as f64),
@@ -680,6 +687,7 @@ fn invert_region(
         error_all: None,
         error_mean_map: None,
         mean_map: None,
+        error_hidden: None,
         error_region_observed: Some(mse(&fit_other, &other.raw, |i| other.observed(i))),
         region_fraction: Some(region.iter().sum::<f64>() / region.len() as f64),
         observed_fraction: Some(seen as f64 / (c * hw) as f64),
@@ -839,6 +847,7 @@ fn invert_cloud(
         error_all: None,
         error_mean_map: None,
         mean_map: None,
+        error_hidden: None,
         error_region_observed: None,
         region_fraction: None,
         observed_fraction: None,

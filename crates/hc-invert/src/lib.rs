@@ -10,7 +10,8 @@
 //!   (generator → de-normalisation → training layout → UV sampler at a dense template
 //!   ([`template`]) → one-directional Chamfer or point-to-surface), with a W prior and,
 //!   optionally, the noise maps optimised as in the projector;
-//! - [`region`]: region transfer between two fitted heads (HeadCraft Fig. 8, right).
+//! - [`region`]: region transfer between two fitted heads (HeadCraft Fig. 8, right);
+//! - [`score`]: the error on the values hidden from a fit, against the mean map's.
 //!
 //! [`synthesis`] evaluates the generator with explicit noise maps; [`layout`] holds the graph
 //! versions of the map-format conversions. Library code takes a `&Device` (autodiff).
@@ -22,6 +23,7 @@ pub mod points;
 pub mod project;
 pub mod region;
 pub mod schedule;
+pub mod score;
 pub mod synthesis;
 pub mod template;
 
@@ -31,4 +33,5 @@ pub use points::{PointTerm, PointsConfig, PointsFit, PointsInverter, invert_poin
 pub use project::{LatentSpace, MapLoss, MapTarget, ProjectConfig, Projection, Projector, project};
 pub use region::{RegionTransfer, blend_regions, transfer_region};
 pub use schedule::Schedule;
+pub use score::{HiddenError, hidden_error};
 pub use template::UvTemplate;
