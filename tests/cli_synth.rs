@@ -56,8 +56,44 @@ fn synth_writes_an_nphm_layout_dataset_and_fit_fits_it() {
             "landmarks_true.npy",
             "ground_truth.json",
             "preview.png",
+            "depth_front.png",
+            "camera_front.json",
+            "depth_side.png",
+            "camera_side.json",
         ] {
             assert!(leaf.join(f).is_file(), "missing {}", leaf.join(f).display());
+        }
+        // Each depth frame back-projects onto the ground-truth surface up to its
+        // quantisation (half a depth unit along z, stretched along the ray by ≤ 1.12 at
+        // the frame's corners), and its normals face the camera.
+        let truth = hc_geom::io::read_ply(leaf.join("gt_dense.ply")).unwrap();
+        let index = hc_geom::spatial::MeshIndex::build(&truth).unwrap();
+        for view in ["front", "side"] {
+            let (depth, camera) = (
+                leaf.join(format!("depth_{view}.png")),
+                leaf.join(format!("camera_{view}.json")),
+            );
+            let cam = hc_geom::depth::read_camera(&camera).unwrap();
+            let eye = hc_geom::depth::camera_centre(&cam).unwrap();
+            let cloud = hc_geom::depth::read_depth_points(&depth, &camera).unwrap();
+            assert!(
+                cloud.points.len() > 2000,
+                "{view}: {} points",
+                cloud.points.len()
+            );
+            let tol = 0.56 * cam.depth_scale as f32 + 1e-6;
+            let normals = cloud.normals.as_ref().unwrap();
+            for (p, n) in cloud.points.iter().zip(normals) {
+                let d = index.closest_point(*p).dist2.sqrt();
+                assert!(
+                    d <= tol,
+                    "{view}: {p} lies {d} m off the surface (tol {tol})"
+                );
+                assert!(
+                    n.dot(eye - *p) > 0.0,
+                    "{view}: normal {n} at {p} faces away"
+                );
+            }
         }
         let scan = hc_geom::io::read_ply(leaf.join("scan.ply")).unwrap();
         let flame = hc_geom::io::read_ply(leaf.join("flame.ply")).unwrap();

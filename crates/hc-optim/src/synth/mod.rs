@@ -8,6 +8,7 @@
 //! displaced surface, the displacement field, every scan vertex's noise-free position and
 //! outlier flag, and the landmarks a detector would report (with noise).
 
+pub mod depth_frames;
 pub mod displacement;
 pub mod scanner;
 
@@ -26,6 +27,7 @@ use rand::{Rng, SeedableRng};
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
+pub use depth_frames::{DEPTH_VIEWS, depth_view, write_depth_frames};
 pub use displacement::{DetailSpec, HairStyle, displacement_heights};
 pub use scanner::{Scan, ScannerConfig, scan_surface};
 
@@ -397,8 +399,10 @@ impl SyntheticScan {
     /// `flame.ply` (the ground-truth coarse head), `gt_dense.ply` (the displaced dense
     /// surface), `gt_displacement.npy` `[V_dense, 3]`, `scan_clean.npy` `[V_scan, 3]`,
     /// `scan_outlier.npy` `[V_scan]` (u8), `landmarks.npy` `[L, 3]` (reported, noisy),
-    /// `landmarks_true.npy`, `ground_truth.json` and `preview.png` (front and side views
-    /// of the scan). Every file is written atomically.
+    /// `landmarks_true.npy`, `ground_truth.json`, `preview.png` (front and side views
+    /// of the scan), and a frontal and a side depth frame of the ground-truth surface
+    /// (`depth_{front,side}.png` + `camera_{front,side}.json`, [`depth_frames`]). Every
+    /// file is written atomically.
     pub fn write(
         &self,
         dir: &Path,
@@ -446,6 +450,7 @@ impl SyntheticScan {
             ],
         )?;
         write_png(dir.join("preview.png"), &preview)?;
+        let depth_files = write_depth_frames(dir, &self.displaced)?;
         let record = GroundTruthRecord {
             subject: subject.to_string(),
             expression: expression.to_string(),
@@ -474,7 +479,9 @@ impl SyntheticScan {
                 "preview.png",
             ]
             .map(String::from)
-            .to_vec(),
+            .into_iter()
+            .chain(depth_files)
+            .collect(),
         };
         let json = serde_json::to_string_pretty(&record)
             .map_err(|e| OptimError::InvalidArgument(format!("ground truth record: {e}")))?;
