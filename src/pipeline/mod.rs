@@ -1,6 +1,7 @@
 //! Pipelines that chain the library crates over datasets (the CLI is a thin layer on them).
 
 pub mod baseline;
+pub mod complete;
 pub mod dataset;
 pub mod eval;
 pub mod heads;
