@@ -1,6 +1,7 @@
 //! Argument parsing and dispatch. Every command exits non-zero with a one-line reason on bad
 //! input (never a panic), and `--json` prints a machine-readable summary on stdout.
 
+mod complete;
 mod eval;
 mod fit;
 mod gan;
@@ -56,6 +57,8 @@ pub enum Command {
     Animate(sample::AnimateArgs),
     /// Fit a run's latent to a full or partial UV map, or to a partial 3D point cloud.
     Invert(invert::InvertArgs),
+    /// Complete a head from a depth frame or partial points (paper's route or the 3D one).
+    Complete(complete::CompleteArgs),
 }
 
 /// Run a parsed command line.
@@ -74,5 +77,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Sample(args) => sample::sample(&args),
         Command::Animate(args) => sample::animate(&args),
         Command::Invert(args) => invert::run(&args),
+        Command::Complete(args) => complete::run(&args),
     }
 }
