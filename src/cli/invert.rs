@@ -206,8 +206,11 @@ impl Report for InvertSummary {
                 100.0 * f
             );
         }
-        if let (Some(h), Some(m)) = (self.error_hidden, self.error_hidden_mean_map) {
-            s += &format!("; hidden texels {h:.4e} (mean map {m:.4e})");
+        if let Some(h) = &self.error_hidden {
+            s += &format!(
+                "; hidden texels {:.4e} (mean map {:.4e})",
+                h.completed, h.mean_map
+            );
         }
         if let (Some(a), Some(m)) = (self.error_all, self.error_mean_map) {
             s += &format!("; all texels {a:.4e} (mean map {m:.4e})");

@@ -8,7 +8,7 @@ use hc_gan::dataset::Normalization;
 use hc_gan::rng::tensor_from_f64;
 use hc_gan::train::run::write_grid_png_values;
 use hc_geom::uv::{WORKING_UNITS, read_map_with_holes};
-use hc_invert::{MapTarget, project};
+use hc_invert::{MapTarget, hidden_error, project};
 
 use super::outputs::{
     apply_map, mean_map, mse, read_mask, write_array, write_latent, write_map_history,
@@ -35,7 +35,7 @@ impl LoadedTarget {
     }
 
     /// Whether value `i` is in the file but hidden by the mask: what a completion is scored on.
-    pub fn hidden(&self, i: usize) -> bool {
+    fn hidden(&self, i: usize) -> bool {
         !self.observed(i) && self.raw[i].is_finite()
     }
 }
@@ -148,17 +148,16 @@ pub(super) fn invert_map(
     } else {
         None
     };
-    let scored = |keep: &dyn Fn(usize) -> bool| {
-        mean.as_ref()
-            .map(|(m, _)| (mse(&completed, raw, keep), mse(m, raw, keep)))
-    };
-    let (error_all, error_mean_map) = match scored(&|_| true) {
-        Some((a, m)) if complete => (Some(a), Some(m)),
+    let (error_all, error_mean_map) = match &mean {
+        Some((m, _)) if complete => (
+            Some(mse(&completed, raw, |_| true)),
+            Some(mse(m, raw, |_| true)),
+        ),
         _ => (None, None),
     };
-    let (error_hidden, error_hidden_mean_map) = match scored(&|i| t.hidden(i)) {
-        Some((a, m)) if hidden => (Some(a), Some(m)),
-        _ => (None, None),
+    let error_hidden = match &mean {
+        Some((m, _)) => hidden_error(&completed, m, raw, observed)?,
+        None => None,
     };
     let seen = (0..c * hw).filter(|&i| observed(i)).count();
     let summary = InvertSummary {
@@ -170,7 +169,6 @@ pub(super) fn invert_map(
         error_observed: mse(&completed, raw, observed),
         error_observed_start: None,
         error_hidden,
-        error_hidden_mean_map,
         error_all,
         error_mean_map,
         mean_map: mean.map(|(_, source)| source),

@@ -167,13 +167,10 @@ pub struct InvertSummary {
     /// 3D route: that distance at `w_avg`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub error_observed_start: Option<f64>,
-    /// Map route, where the map file holds values at texels the mask hides: MSE of the
-    /// completed map there (the completion error).
+    /// Map route, where the map file holds values at texels the mask hides: the MSE of the
+    /// completed map and of the mean map there (the completion error).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub error_hidden: Option<f64>,
-    /// The mean map's MSE on those hidden texels (the trivial completion).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub error_hidden_mean_map: Option<f64>,
+    pub error_hidden: Option<hc_invert::HiddenError>,
     /// Complete target maps: MSE of the completed map over all texels.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub error_all: Option<f64>,

@@ -102,7 +102,6 @@ pub(super) fn invert_cloud(
         error_observed: fit.distance_after,
         error_observed_start: Some(fit.distance_before),
         error_hidden: None,
-        error_hidden_mean_map: None,
         error_all: None,
         error_mean_map: None,
         mean_map: None,

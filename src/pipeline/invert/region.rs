@@ -143,7 +143,6 @@ pub(super) fn invert_region(
         error_observed: mse(&fit_source, &source.raw, |i| source.observed(i)),
         error_observed_start: None,
         error_hidden: None,
-        error_hidden_mean_map: None,
         error_all: None,
         error_mean_map: None,
         mean_map: None,
