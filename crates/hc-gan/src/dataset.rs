@@ -55,7 +55,7 @@ impl Normalization {
         }
         if let Some(c) = std.iter().position(|s| !(s.is_finite() && *s >= MIN_STD)) {
             return Err(GanError::Data(format!(
-                "normalisation std of channel {c} is {}, must be finite and at least {MIN_STD:e}",
+                "normalisation std of channel {c} is {:e}, must be finite and at least {MIN_STD:e}",
                 std[c]
             )));
         }
