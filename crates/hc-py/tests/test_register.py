@@ -1,0 +1,108 @@
+"""The two-stage registration and its configuration."""
+
+import numpy as np
+import pytest
+
+import headcraft as hc
+
+
+def small_config(iterations=40):
+    config = hc.RegistrationConfig()
+    config.stage1.iterations = iterations
+    config.stage2.iterations = iterations
+    return config
+
+
+def sphere_pair():
+    """A template sphere of radius 0.1 m and a scan of a bumpy sphere of radius ~0.105 m."""
+    tv, tf = hc.icosphere(2)
+    sv, sf = hc.icosphere(4)
+    bump = 1.05 + 0.02 * np.sin(3 * sv[:, 0]) * np.cos(2 * sv[:, 1])
+    return 0.1 * tv, tf, 0.1 * sv * bump[:, None], sf
+
+
+def test_config_defaults_are_the_paper():
+    c = hc.RegistrationConfig()
+    assert c.working_scale == 120.0
+    assert c.stages == "both" and c.data_term == "chamfer" and c.normal_offsets == "scalar"
+    assert (c.stage1.iterations, c.stage1.learning_rate) == (1000, 3e-2)
+    assert (c.stage1.chamfer_weight, c.stage1.edge_weight, c.stage1.laplacian_weight) == (
+        2000.0, 200000.0, 10000.0)
+    assert (c.stage2.learning_rate, c.stage2.chamfer_weight, c.stage2.edge_weight) == (
+        3e-4, 20000.0, 20000.0)
+    assert c.stage1.max_dist2 == 3.0 and c.stage2.max_dist2 == 1.0
+    c.stage1.iterations = 7  # the attribute is the config's own object
+    assert c.stage1.iterations == 7
+    c.stage2 = hc.StageConfig(1)
+    assert c.stage2.learning_rate == 3e-2
+    assert "RegistrationConfig" in repr(c)
+
+
+def test_config_validation():
+    c = hc.RegistrationConfig()
+    c.stages = "three"
+    with pytest.raises(ValueError, match="stages"):
+        c.validate()
+    c = hc.RegistrationConfig()
+    c.stage1.learning_rate = -1.0
+    with pytest.raises(ValueError, match="learning_rate"):
+        c.validate()
+    with pytest.raises(ValueError):
+        hc.StageConfig(3)
+
+
+def chamfer_both_ways(a, b):
+    from scipy.spatial import cKDTree
+
+    return cKDTree(b).query(a)[0].mean(), cKDTree(a).query(b)[0].mean()
+
+
+def test_registration_moves_the_template_onto_the_scan():
+    tv, tf, sv, sf = sphere_pair()
+    calls = []
+    out = hc.register(tv, tf, sv, scan_faces=sf, config=small_config(),
+                      progress=lambda stage, it, losses: calls.append((stage, it, losses)))
+    assert out["vertices"].shape == tv.shape
+    np.testing.assert_allclose(out["vertices"], tv + out["offsets"], atol=1e-6)
+    before = chamfer_both_ways(tv, sv)
+    after = chamfer_both_ways(out["vertices"], sv)
+    assert after[0] < 0.5 * before[0] and after[1] < 0.5 * before[1]
+    assert len(calls) == 80 and calls[0][0] == 1 and calls[-1][0] == 2
+    assert set(calls[0][2]) == {"total", "data", "edge", "laplacian"}
+    losses = out["stage1_losses"]
+    assert losses.shape == (40, 4) and losses[-1, 0] < losses[0, 0]
+
+
+def test_registration_masks_and_point_input():
+    tv, tf, sv, sf = sphere_pair()
+    frozen = tv[:, 2] > 0.05
+    normals = sv / np.linalg.norm(sv, axis=1, keepdims=True)
+    config = small_config(15)
+    config.stages = "stage1-only"
+    out = hc.register(tv, tf, sv, scan_normals=normals, config=config,
+                      stage1_free=~frozen)
+    assert np.all(out["offsets"][frozen] == 0) and np.abs(out["offsets"][~frozen]).max() > 0
+    assert out["stage2_losses"] is None
+
+
+def test_progress_exception_stops_the_fit():
+    tv, tf, sv, sf = sphere_pair()
+
+    def stop(stage, it, losses):
+        if it == 3:
+            raise KeyError("stop here")
+
+    with pytest.raises(KeyError, match="stop here"):
+        hc.register(tv, tf, sv, scan_faces=sf, config=small_config(), progress=stop)
+
+
+def test_registration_bad_input():
+    tv, tf, sv, sf = sphere_pair()
+    with pytest.raises(ValueError, match="scan_normals"):
+        hc.register(tv, tf, sv)
+    with pytest.raises(ValueError, match="scan_normals"):
+        hc.register(tv, tf, sv, scan_normals=sv[:5])
+    with pytest.raises(ValueError, match="stage1_free"):
+        hc.register(tv, tf, sv, scan_faces=sf, stage1_free=np.ones(3, bool))
+    with pytest.raises(ValueError, match="template_faces"):
+        hc.register(tv, tf + 1000, sv, scan_faces=sf)

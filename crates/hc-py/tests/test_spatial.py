@@ -1,0 +1,69 @@
+"""Nearest neighbours against SciPy's cKDTree, closest points against closed forms."""
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+import headcraft as hc
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_nearest_matches_ckdtree(rng, dtype):
+    pts = rng.random((2000, 3)).astype(dtype)
+    q = rng.random((500, 3)).astype(dtype)
+    d2, idx = hc.nearest_neighbors(pts, q)
+    assert d2.shape == (500,) and idx.dtype == np.int64 and d2.dtype == dtype
+    ref_d, ref_i = cKDTree(pts).query(q)
+    np.testing.assert_array_equal(idx, ref_i)
+    np.testing.assert_allclose(d2, ref_d**2, rtol=1e-5)
+
+
+def test_knn_matches_ckdtree(rng):
+    pts = rng.random((1000, 3))
+    q = rng.random((200, 3))[::2]  # strided rows
+    index = hc.PointIndex(pts)
+    assert len(index) == 1000
+    d2, idx = index.query(q, k=5)
+    ref_d, ref_i = cKDTree(pts).query(q, k=5)
+    assert idx.shape == (100, 5)
+    np.testing.assert_array_equal(idx, ref_i)
+    np.testing.assert_allclose(d2, ref_d**2, rtol=1e-5)
+
+
+def test_nearest_bad_input(rng):
+    pts = rng.random((10, 3))
+    with pytest.raises(ValueError, match="points"):
+        hc.PointIndex(pts[:, :2])
+    with pytest.raises(ValueError, match="queries"):
+        hc.nearest_neighbors(pts, np.zeros((3, 4)))
+    with pytest.raises(ValueError, match="k"):
+        hc.nearest_neighbors(pts, pts, k=11)
+    with pytest.raises(ValueError):
+        hc.PointIndex(np.zeros((0, 3)))
+
+
+def test_closest_points_on_a_square(rng):
+    # The square [0, 1]² in z = 0: the closest point is the clamped projection.
+    v = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], dtype=np.float64)
+    f = np.array([[0, 1, 2], [0, 2, 3]])
+    q = rng.uniform(-1, 2, (400, 3))
+    p, d2, face, bary = hc.closest_points(v, f, q)
+    expect = np.stack([q[:, 0].clip(0, 1), q[:, 1].clip(0, 1), np.zeros(400)], 1)
+    np.testing.assert_allclose(p, expect, atol=1e-5)
+    np.testing.assert_allclose(d2, ((q - expect) ** 2).sum(1), rtol=1e-4, atol=1e-6)
+    # Barycentrics reproduce the point on the reported face.
+    np.testing.assert_allclose(np.einsum("qk,qkc->qc", bary, v[f[face]]), p, atol=1e-5)
+    assert ((bary >= -1e-6) & (np.abs(bary.sum(1) - 1) < 1e-5)[:, None]).all()
+
+
+def test_closest_points_on_a_sphere(rng):
+    v, f = hc.icosphere(4)
+    index = hc.MeshIndex(v, f)
+    assert len(index) == len(f)
+    q = rng.normal(size=(300, 3))
+    q *= (rng.uniform(0.3, 3, 300) / np.linalg.norm(q, axis=1))[:, None]
+    p, d2, _, _ = index.closest_points(q)
+    # The polyhedron is within 0.3 % of the unit sphere: the closest point is the radial one.
+    radial = q / np.linalg.norm(q, axis=1, keepdims=True)
+    np.testing.assert_allclose(p, radial, atol=5e-3)
+    np.testing.assert_allclose(np.sqrt(d2), np.abs(np.linalg.norm(q, axis=1) - 1), atol=5e-3)
