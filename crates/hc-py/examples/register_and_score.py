@@ -3,7 +3,7 @@
     python crates/hc-py/examples/register_and_score.py [--scans 4] [--iterations 60] [--out DIR]
 
 The template is a sphere of radius 10 cm (an icosphere, 642 vertices); each scan is a
-bumpy sphere (its own seeded bumps, 10242 vertices). Each scan is registered with the
+bumpy sphere (its own seeded bumps, 10242 vertices, seen as a mesh). Each scan is registered with the
 two-stage method (the paper's weights, fewer iterations), then the registered meshes and
 the bare template are scored against the scans as sets (MMD-CD, COV-CD, 1-NNA-CD, JSD on
 surface samples, in the reference set's unit-sphere frame). Exits non-zero when the
@@ -33,7 +33,7 @@ def synthetic_scan(seed):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scans", type=int, default=4)
-    parser.add_argument("--iterations", type=int, default=60, help="Adam steps per stage")
+    parser.add_argument("--iterations", type=int, default=100, help="Adam steps of stage 1")
     parser.add_argument("--points", type=int, default=2048, help="samples per mesh")
     parser.add_argument("--out", type=Path, help="write the registered meshes here")
     args = parser.parse_args()
@@ -42,7 +42,9 @@ def main():
     tv = 0.1 * tv.astype(np.float64)
     config = hc.RegistrationConfig()
     config.stage1.iterations = args.iterations
-    config.stage2.iterations = args.iterations
+    config.stage2.iterations = max(1, args.iterations * 3 // 5)
+    # The paper's stage-2 rate (3e-4) is tuned for 1000 iterations; converge in fewer.
+    config.stage2.learning_rate = 3e-3
 
     scans, registered = [], []
     t0 = time.perf_counter()
@@ -50,10 +52,13 @@ def main():
         sv, sf = synthetic_scan(seed=i)
         out = hc.register(tv, tf, sv, scan_faces=sf, config=config)
         s1, s2 = out["stage1_losses"], out["stage2_losses"]
+        before = np.sqrt(hc.closest_points(sv, sf, tv)[1]).mean() * 1e3
+        after = np.sqrt(hc.closest_points(sv, sf, out["vertices"])[1]).mean() * 1e3
         print(f"scan {i}: stage 1 loss {s1[0, 0]:.4g} -> {s1[-1, 0]:.4g}, "
-              f"stage 2 {s2[0, 0]:.4g} -> {s2[-1, 0]:.4g}")
-        if not s1[-1, 0] < s1[0, 0]:
-            sys.exit(f"scan {i}: stage 1 did not reduce its loss")
+              f"stage 2 {s2[0, 0]:.4g} -> {s2[-1, 0]:.4g}; "
+              f"template to scan {before:.2f} mm -> {after:.2f} mm")
+        if not after < before:
+            sys.exit(f"scan {i}: the registration did not move the template closer")
         scans.append((sv, sf))
         registered.append(out["vertices"])
         if args.out:

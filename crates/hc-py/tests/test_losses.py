@@ -197,7 +197,8 @@ def test_laplacian_loss_formula_and_gradient(rng):
         a[f[:, j], f[:, i]] = 1
     lap = a / a.sum(1, keepdims=True) - np.eye(n)
     value, grad = hc.laplacian_loss(d, f)
-    assert value == pytest.approx(np.linalg.norm(lap @ d) / n, rel=1e-10)
+    # hc-geom keeps the 1/degree weights in float32, hence the float32-level tolerance.
+    assert value == pytest.approx(np.linalg.norm(lap @ d) / n, rel=1e-7)
     np.testing.assert_allclose(grad, numeric_gradient(lambda x: hc.laplacian_loss(x, f)[0], d),
                                rtol=1e-5, atol=1e-8)
     # Finite gradient at zero offsets (the usual initialisation).

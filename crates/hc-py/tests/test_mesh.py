@@ -56,8 +56,10 @@ def test_missing_file_is_oserror(tmp_path):
 
 def test_unwritable_path_is_oserror(tmp_path):
     v, f = square()
-    with pytest.raises(OSError):
-        hc.write_mesh(tmp_path / "no" / "such" / "dir" / "m.obj", v, f)
+    (tmp_path / "a_file").write_text("")
+    with pytest.raises(OSError) as e:
+        hc.write_mesh(tmp_path / "a_file" / "m.obj", v, f)
+    assert "a_file" in str(e.value)
 
 
 def test_malformed_file_is_valueerror(tmp_path):

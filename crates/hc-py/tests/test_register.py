@@ -6,19 +6,28 @@ import pytest
 import headcraft as hc
 
 
-def small_config(iterations=40):
+def small_config(iterations=100):
     config = hc.RegistrationConfig()
     config.stage1.iterations = iterations
-    config.stage2.iterations = iterations
+    config.stage2.iterations = 60
+    config.stage2.learning_rate = 3e-3  # the paper's 3e-4 is tuned for 1000 iterations
     return config
 
 
 def sphere_pair():
-    """A template sphere of radius 0.1 m and a scan of a bumpy sphere of radius ~0.105 m."""
-    tv, tf = hc.icosphere(2)
+    """A template sphere of radius 0.1 m (642 vertices) and a scan of a sphere with a cap
+    bulge of up to 15 mm ("hair"), tessellated differently (2562 vertices, rotated)."""
+    tv, tf = hc.icosphere(3)
     sv, sf = hc.icosphere(4)
-    bump = 1.05 + 0.02 * np.sin(3 * sv[:, 0]) * np.cos(2 * sv[:, 1])
-    return 0.1 * tv, tf, 0.1 * sv * bump[:, None], sf
+    c, s = np.cos(0.4), np.sin(0.4)
+    n = sv.astype(np.float64) @ np.array([[1, 0, 0], [0, c, -s], [0, s, c]]).T
+    cap = 0.015 * np.clip(n[:, 2], 0, None) ** 2
+    return 0.1 * tv.astype(np.float64), tf, n * (0.1 + cap)[:, None], sf
+
+
+def surface_error(v, sv, sf):
+    """Mean distance of the vertices `v` to the scan surface."""
+    return np.sqrt(hc.closest_points(sv, sf, v)[1]).mean()
 
 
 def test_config_defaults_are_the_paper():
@@ -51,12 +60,6 @@ def test_config_validation():
         hc.StageConfig(3)
 
 
-def chamfer_both_ways(a, b):
-    from scipy.spatial import cKDTree
-
-    return cKDTree(b).query(a)[0].mean(), cKDTree(a).query(b)[0].mean()
-
-
 def test_registration_moves_the_template_onto_the_scan():
     tv, tf, sv, sf = sphere_pair()
     calls = []
@@ -64,13 +67,15 @@ def test_registration_moves_the_template_onto_the_scan():
                       progress=lambda stage, it, losses: calls.append((stage, it, losses)))
     assert out["vertices"].shape == tv.shape
     np.testing.assert_allclose(out["vertices"], tv + out["offsets"], atol=1e-6)
-    before = chamfer_both_ways(tv, sv)
-    after = chamfer_both_ways(out["vertices"], sv)
-    assert after[0] < 0.5 * before[0] and after[1] < 0.5 * before[1]
-    assert len(calls) == 80 and calls[0][0] == 1 and calls[-1][0] == 2
+    before = surface_error(tv, sv, sf)
+    assert surface_error(out["vertices"], sv, sf) < 0.6 * before
+    # Scan points to the registered surface: closer too (the distance both ways).
+    assert surface_error(sv, out["vertices"], tf) < 0.6 * surface_error(sv, tv, tf)
+    assert len(calls) == 160 and calls[0][0] == 1 and calls[-1][0] == 2
     assert set(calls[0][2]) == {"total", "data", "edge", "laplacian"}
     losses = out["stage1_losses"]
-    assert losses.shape == (40, 4) and losses[-1, 0] < losses[0, 0]
+    assert losses.shape == (100, 4) and losses[-1, 0] < losses[0, 0]
+    assert out["stage2_losses"].shape == (60, 4)
 
 
 def test_registration_masks_and_point_input():

@@ -62,6 +62,8 @@ def test_uv_bad_input():
     with pytest.raises(ValueError, match="height"):
         hc.uv_bake(v, f, uv, 0, 8)
     with pytest.raises(ValueError, match="values"):
+        hc.uv_bake(v[:, 0], f, uv, 8, 8)
+    with pytest.raises(ValueError, match="faces"):
         hc.uv_bake(v[:10], f, uv, 8, 8)
     with pytest.raises(ValueError, match="map"):
         hc.uv_sample(np.zeros((4, 4)), np.zeros((1, 2)))
