@@ -138,9 +138,9 @@ pub fn sample_surface<'py>(
     seed: u64,
 ) -> PyResult<Bound<'py, PyAny>> {
     let (mesh, v) = mesh_from_arrays(vertices, faces, None, ("vertices", "faces"))?;
-    if n > 100_000_000 {
+    if n > 10_000_000 {
         return Err(arrays::value_error(format!(
-            "n must be at most 1e8, got {n}"
+            "n must be at most 10,000,000, got {n}"
         )));
     }
     let s = py

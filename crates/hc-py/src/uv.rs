@@ -52,6 +52,12 @@ pub fn uv_bake<'py>(
             "height and width must be in 1..={MAX_SIDE}, got {height} × {width}"
         )));
     }
+    // The map is allocated up front: bound it (2^30 values, 4 GiB of f32).
+    if c.saturating_mul(height).saturating_mul(width) > 1 << 30 {
+        return Err(arrays::value_error(format!(
+            "a {c} × {height} × {width} map is over 2^30 values"
+        )));
+    }
     let f = arrays::faces(faces, "faces", n)?;
     let layout = UvLayout::new(corner_uvs_from(uvs, "uvs", f.len())?).py()?;
     let options = BakeOptions {

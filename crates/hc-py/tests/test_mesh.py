@@ -109,3 +109,5 @@ def test_sample_surface_on_sphere():
     p2, _ = hc.sample_surface(v, f, 2000, seed=3)
     np.testing.assert_allclose(p2, p, atol=1e-6)  # seeded
     assert abs(p.mean(0)).max() < 0.05  # area-uniform over a symmetric surface
+    with pytest.raises(ValueError, match="n must be"):
+        hc.sample_surface(v, f, 10**9)

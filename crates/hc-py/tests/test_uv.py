@@ -65,6 +65,8 @@ def test_uv_bad_input():
         hc.uv_bake(v[:, 0], f, uv, 8, 8)
     with pytest.raises(ValueError, match="faces"):
         hc.uv_bake(v[:10], f, uv, 8, 8)
+    with pytest.raises(ValueError, match="2\\^30"):
+        hc.uv_bake(np.zeros((len(v), 8)), f, uv, 16384, 16384)
     with pytest.raises(ValueError, match="map"):
         hc.uv_sample(np.zeros((4, 4)), np.zeros((1, 2)))
     with pytest.raises(ValueError, match="uvs"):
