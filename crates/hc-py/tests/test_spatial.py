@@ -72,3 +72,29 @@ def test_closest_points_on_a_sphere(rng):
     # No vertex (a surface point) is closer than the closest point.
     vd2 = ((q[:, None] - v[None]) ** 2).sum(-1).min(1)
     assert (d2 <= vd2 + 1e-6).all()
+
+
+def test_long_calls_release_the_gil(rng):
+    # While a query runs in a worker thread, this thread keeps running Python: no gap in
+    # its loop comes near the length of the call (a held GIL would stall it throughout).
+    import threading
+    import time
+
+    pts = rng.random((300_000, 3))
+    span = {}
+
+    def work():
+        t0 = time.perf_counter()
+        hc.nearest_neighbors(pts, pts)
+        span["t"] = (t0, time.perf_counter())
+
+    worker = threading.Thread(target=work)
+    worker.start()
+    stamps = []
+    while worker.is_alive():
+        stamps.append(time.perf_counter())
+    worker.join()
+    t0, t1 = span["t"]
+    inside = [s for s in stamps if t0 <= s <= t1]
+    gaps = np.diff([t0, *inside, t1])
+    assert len(inside) > 0 and gaps.max() < 0.5 * (t1 - t0), (gaps.max(), t1 - t0)
