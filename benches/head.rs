@@ -4,6 +4,8 @@
 //!
 //! `cargo bench --bench head`.
 
+mod common;
+
 use std::hint::black_box;
 
 use burn::tensor::Device;
@@ -45,7 +47,7 @@ fn bench_head(c: &mut Criterion) {
     g.bench_function("self_intersections_10k_faces", |b| {
         b.iter(|| black_box(self_intersections(&head.template.mesh).unwrap()))
     });
-    let dev = Device::flex();
+    let dev = common::device();
     let model = ProceduralModel::from_head(head, &dev).unwrap();
     let synth = Synthesizer::new(&model, &dev, SynthConfig::default()).unwrap();
     let s = spec(&model);

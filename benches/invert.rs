@@ -9,6 +9,8 @@
 //! `invert_step_fused`: the same with the modulated convolutions in the grouped
 //! (`ModconvForm::Fused`) form instead of the default, for the ratio between the two.
 
+mod common;
+
 use burn::module::Module;
 use criterion::{Criterion, criterion_group, criterion_main};
 use hc_gan::layers::modconv::ModconvForm;
@@ -36,7 +38,7 @@ fn bench(c: &mut Criterion) {
 
 /// The benchmark projector over a generator whose modulated convolutions use `form`.
 fn projector(form: ModconvForm) -> Projector {
-    let device = hc_geom::backend::cpu_autodiff();
+    let device = common::device().autodiff();
     let mut g = Generator::new(&GeneratorConfig::benchmark(), 0, &device)
         .unwrap()
         .no_grad();

@@ -7,12 +7,13 @@
 //! moving side + both queries), `chamfer_100k_graph` (the tensor graph fwd+bwd with fixed
 //! indices), `registration_80k`.
 
+mod common;
+
 use std::hint::black_box;
 
 use burn::tensor::{DType, Device, Tensor};
 use criterion::{Criterion, criterion_group, criterion_main};
 use glam::Vec3;
-use hc_geom::backend::cpu_autodiff;
 use hc_geom::diff::{FaceIndices, UniformLaplacian, vertex_normals};
 use hc_geom::loss::{
     ChamferCloud, ChamferOptions, ChamferTarget, Reduction, chamfer_distance, edge_loss_headcraft,
@@ -72,7 +73,7 @@ fn chamfer_step(target: &ChamferTarget, moving: &[Vec3], device: &Device) {
 }
 
 fn bench_chamfer(c: &mut Criterion) {
-    let device = cpu_autodiff();
+    let device = common::device().autodiff();
     for (id, n) in [("chamfer_10k", 10_000usize), ("chamfer_100k", 100_000)] {
         let scan = sphere_cloud(n, 1);
         let moving = sphere_cloud(n, 2);
@@ -148,7 +149,7 @@ fn registration_template() -> (Vec<Vec3>, Vec<[u32; 3]>, &'static str) {
 }
 
 fn bench_registration(c: &mut Criterion) {
-    let device = cpu_autodiff();
+    let device = common::device().autodiff();
     let (template, faces, source) = registration_template();
     eprintln!(
         "registration_80k template: {source}, {} vertices, {} faces",

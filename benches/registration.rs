@@ -9,6 +9,8 @@
 //! `registration_bench.py --variant ckdtree --subdiv 90` (81,002 vertices) run right after it
 //! (`docs/benchmarks.md`).
 
+mod common;
+
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -56,7 +58,7 @@ fn bench_registration(c: &mut Criterion) {
         template.num_vertices()
     );
     let free = vec![true; template.num_vertices()];
-    let device = hc_geom::backend::cpu_autodiff();
+    let device = common::device().autodiff();
     let config = RegistrationConfig::default();
     let registration = Registration::new(&template, &scan, &free, &free, &config, &device).unwrap();
     let mut group = c.benchmark_group("registration");

@@ -14,6 +14,8 @@
 //!
 //! Compare with the PyTorch CPU reference run on the same machine (`stylegan2_bench.py`).
 
+mod common;
+
 use criterion::{Criterion, criterion_group, criterion_main};
 use hc_gan::GeneratorConfig;
 use hc_gan::layers::modconv::ModconvForm;
@@ -23,7 +25,7 @@ use rand::SeedableRng;
 use rand::rngs::StdRng;
 
 fn bench(c: &mut Criterion) {
-    let device = hc_geom::backend::cpu_autodiff();
+    let device = common::device().autodiff();
     let config = TrainConfig::for_generator(GeneratorConfig::benchmark())
         .with_batch(8)
         .with_lr_d(2e-3)

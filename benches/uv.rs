@@ -7,13 +7,14 @@
 //! prints the linear-field round-trip figures at 1024² (the check the unit tests run at
 //! smaller sizes).
 
+mod common;
+
 use std::hint::black_box;
 
 use burn::tensor::Tensor;
 use criterion::{Criterion, criterion_group, criterion_main};
 use glam::Vec3;
 use hc_geom::TriMesh;
-use hc_geom::backend::cpu_autodiff;
 use hc_geom::mesh::primitives::{hemisphere_uvs, icosphere};
 use hc_geom::uv::{
     BakeOptions, SEAM_TOLERANCE, UvLayout, bake_offset_map, map_to_tensor, sample_bilinear,
@@ -129,7 +130,7 @@ fn baking(c: &mut Criterion) {
 
 fn sampling(c: &mut Criterion) {
     let pool = pool();
-    let dev = cpu_autodiff();
+    let dev = common::device().autodiff();
     let mut rng = StdRng::seed_from_u64(5);
     let n = 100_000;
     let (h, w) = (256, 256);

@@ -7,6 +7,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
+use burn::tensor::Device;
 use clap::{Args, ValueEnum};
 use hc_gan::checkpoint;
 use hc_gan::dataset::Normalization;
@@ -25,6 +26,7 @@ use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use serde::Serialize;
 
+use super::device::DeviceArg;
 use super::Report;
 use super::model_arg::ModelArg;
 use crate::pipeline::complete::{
@@ -107,6 +109,8 @@ pub struct CompleteArgs {
     pub w_avg_samples: usize,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    #[command(flatten)]
+    pub device: DeviceArg,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
@@ -170,7 +174,8 @@ impl Report for CompleteSummary {
 }
 
 pub fn run(args: &CompleteArgs) -> anyhow::Result<()> {
-    complete(args)?.print(args.json)
+    let opened = args.device.open()?;
+    complete(args, &opened.device.clone().autodiff())?.print_on(args.json, &opened)
 }
 
 fn validate(args: &CompleteArgs) -> anyhow::Result<()> {
@@ -255,7 +260,7 @@ fn read_observation(args: &CompleteArgs) -> anyhow::Result<PointCloud> {
 }
 
 /// Everything `headcraft complete` does but printing.
-pub fn complete(args: &CompleteArgs) -> anyhow::Result<CompleteSummary> {
+pub fn complete(args: &CompleteArgs, device: &Device) -> anyhow::Result<CompleteSummary> {
     validate(args)?;
     let observation = read_observation(args)?;
     let points = &observation.points;
@@ -264,8 +269,7 @@ pub fn complete(args: &CompleteArgs) -> anyhow::Result<CompleteSummary> {
         Some(p) => Some(read_mesh(p)?),
         None => None,
     };
-    let device = hc_geom::backend::cpu_autodiff();
-    let (g, config) = checkpoint::load_generator(&args.run, &device)
+    let (g, config) = checkpoint::load_generator(&args.run, device)
         .with_context(|| format!("loading the run {}", args.run.display()))?;
     let (c, r) = (config.generator.channels, config.generator.resolution);
     let norm = Normalization::load_for(&normalization_path(&args.run), c)?;
@@ -274,7 +278,7 @@ pub fn complete(args: &CompleteArgs) -> anyhow::Result<CompleteSummary> {
         coarse: args.model.coarse,
         ..TemplateSpec::default()
     };
-    let head = load_head(&TemplateSpec::resolve(&flags, Some(&args.run))?, &device)?;
+    let head = load_head(&TemplateSpec::resolve(&flags, Some(&args.run))?, device)?;
     let (fitted, fitted_here) = match (&args.fitted, &head.model) {
         (Some(p), _) => {
             let mesh = read_mesh(p)?;
@@ -301,7 +305,7 @@ pub fn complete(args: &CompleteArgs) -> anyhow::Result<CompleteSummary> {
                 seed: args.seed,
                 ..FitConfig::default()
             };
-            let fit = fit_head(model, &scan, None, &fit_config, &device, |_| {})
+            let fit = fit_head(model, &scan, None, &fit_config, device, |_| {})
                 .context("fitting the head model to the observation")?;
             (fit.mesh, true)
         }
@@ -351,7 +355,7 @@ pub fn complete(args: &CompleteArgs) -> anyhow::Result<CompleteSummary> {
                     ..ProjectConfig::default()
                 },
             };
-            complete_paper(&model, points, &normals, &options, &device)?
+            complete_paper(&model, points, &normals, &options, device)?
         }
         RouteArg::Points => {
             let config = PointsConfig {
@@ -362,7 +366,7 @@ pub fn complete(args: &CompleteArgs) -> anyhow::Result<CompleteSummary> {
                 seed: args.seed,
                 ..PointsConfig::default()
             };
-            complete_points(&model, points, &config, &device)?
+            complete_points(&model, points, &config, device)?
         }
     };
     let bare = model.dense_head()?;

@@ -7,6 +7,7 @@ use clap::{Args, ValueEnum};
 use hc_geom::subdiv::SubdivisionParams;
 use hc_optim::head::HeadModelSpec;
 
+use super::device::DeviceArg;
 use super::Report;
 use super::model_arg::ModelArg;
 use super::progress::Bars;
@@ -76,6 +77,8 @@ pub struct DemoArgs {
     pub seed: u64,
     #[command(flatten)]
     pub model: ModelArg,
+    #[command(flatten)]
+    pub device: DeviceArg,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
@@ -222,6 +225,8 @@ impl Report for DemoSummary {
 
 pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     let settings = args.settings()?;
-    let summary = crate::demo::run(&settings, &args.out, args.overwrite, &Bars::new())?;
+    let device = args.device.open()?;
+    let summary = crate::demo::run(&settings, &args.out, args.overwrite, &device, &Bars::new())?;
+    // The summary records its device itself.
     summary.print(args.json)
 }

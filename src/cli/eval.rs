@@ -11,6 +11,7 @@ use hc_geom::metrics::{CloudNormalization, MetricOptions};
 use ndarray::{ArrayD, IxDyn};
 use serde::Serialize;
 
+use super::device::DeviceArg;
 use super::Report;
 use crate::pipeline::baseline::{displace_heads, pca_maps, pca_vertex_offsets, template_heads};
 use crate::pipeline::eval::{
@@ -96,6 +97,8 @@ pub struct EvalArgs {
     /// The mesh file of each scan folder when a folder is an NPHM layout.
     #[arg(long, default_value = "scan.ply")]
     pub layout_file: String,
+    #[command(flatten)]
+    pub device: DeviceArg,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
@@ -207,7 +210,8 @@ fn run_methods(
     if !args.truncation.is_finite() {
         bail!("--truncation must be finite, got {}", args.truncation);
     }
-    let device = hc_geom::backend::device(hc_geom::backend::BackendKind::Cpu)?;
+    let opened = args.device.open()?;
+    let device = opened.device.clone();
     let subdivision = match args.dense_levels {
         Some(levels) => SubdivisionParams::Uniform { levels },
         None => SubdivisionParams::HEADCRAFT,
@@ -321,7 +325,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
             result: result.clone(),
         })
     })?;
-    summary.print(args.json)
+    summary.print_on(args.json, &opened)
 }
 
 #[derive(Debug, Subcommand)]
@@ -360,6 +364,8 @@ pub struct PcaHeadsArgs {
     pub dense_levels: u32,
     #[command(flatten)]
     pub model: ModelArg,
+    #[command(flatten)]
+    pub device: DeviceArg,
     #[arg(long)]
     pub json: bool,
 }
@@ -380,6 +386,8 @@ pub struct TemplateArgs {
     pub dense_levels: u32,
     #[command(flatten)]
     pub model: ModelArg,
+    #[command(flatten)]
+    pub device: DeviceArg,
     #[arg(long)]
     pub json: bool,
 }
@@ -430,11 +438,12 @@ pub fn baseline(cmd: BaselineCommand) -> anyhow::Result<()> {
                 bail!("--count must be at least 1 and --dense-levels 0..=3");
             }
             staging_for(&args.out)?;
-            let device = hc_geom::backend::device(hc_geom::backend::BackendKind::Cpu)?;
+            let opened = args.device.open()?;
+            let device = opened.device.clone();
             let model = args.model.load(&device)?;
             let heads = template_heads(&model, args.count, args.seed, args.dense_levels, &device)?;
             let summary = write_heads(&args.out, "template", "template", &heads)?;
-            summary.print(args.json)
+            summary.print_on(args.json, &opened)
         }
         BaselineCommand::Pca(args) => {
             if args.count == 0 || args.components == 0 {
@@ -520,7 +529,8 @@ fn pca_heads(args: &PcaHeadsArgs) -> anyhow::Result<()> {
             args.offsets_file
         );
     }
-    let device = hc_geom::backend::device(hc_geom::backend::BackendKind::Cpu)?;
+    let opened = args.device.open()?;
+    let device = opened.device.clone();
     let model = args.model.load(&device)?;
     let heads = template_heads(&model, args.count, args.seed, args.dense_levels, &device)?;
     let offsets = pca_vertex_offsets(&training, args.components, args.count, args.seed)?;
@@ -530,5 +540,5 @@ fn pca_heads(args: &PcaHeadsArgs) -> anyhow::Result<()> {
             args.offsets_file, args.dense_levels
         )
     })?;
-    write_heads(&args.out, "pca", "pca-heads", &heads)?.print(args.json)
+    write_heads(&args.out, "pca", "pca-heads", &heads)?.print_on(args.json, &opened)
 }

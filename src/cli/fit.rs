@@ -5,8 +5,8 @@ use std::path::PathBuf;
 
 use anyhow::{Context, bail};
 use clap::Args;
-use hc_geom::backend::{BackendKind, device};
 
+use super::device::DeviceArg;
 use super::Report;
 use super::model_arg::ModelArg;
 use super::progress::Bars;
@@ -52,6 +52,8 @@ pub struct FitArgs {
     /// non-manifold and long-edge faces, small components, isolated vertices, outliers).
     #[arg(long)]
     pub no_scan_cleanup: bool,
+    #[command(flatten)]
+    pub device: DeviceArg,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
@@ -138,7 +140,8 @@ fn check_out(out: &std::path::Path) -> anyhow::Result<()> {
 pub fn run(args: &FitArgs) -> anyhow::Result<()> {
     let options = args.options()?;
     check_out(&args.out)?;
-    let dev = device(BackendKind::Cpu)?;
+    let opened = args.device.open()?;
+    let dev = opened.device.clone();
     let model = args.model.load(&dev)?;
     let mut fitted = fit_scan(&model, &options, &dev, &Bars::new())?;
     fitted.summary.out = args.out.clone();
@@ -156,5 +159,5 @@ pub fn run(args: &FitArgs) -> anyhow::Result<()> {
         let _ = std::fs::remove_dir_all(&staging);
         return Err(e);
     }
-    fitted.summary.print(args.json)
+    fitted.summary.print_on(args.json, &opened)
 }

@@ -12,6 +12,7 @@ use hc_gan::train::{GENERATE_BATCH, MapWriter, Progress, TrainConfig, generate_e
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
+use super::device::DeviceArg;
 use super::Report;
 
 #[derive(Debug, Args)]
@@ -71,6 +72,8 @@ pub struct TrainArgs {
     /// as if it had never stopped. Without it, a folder that holds a checkpoint is refused.
     #[arg(long)]
     pub resume: bool,
+    #[command(flatten)]
+    pub device: DeviceArg,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
@@ -97,6 +100,8 @@ pub struct GenerateArgs {
     /// Output folder for `map-NNNNN.npy` (raw displacement units), PNG previews and a grid.
     #[arg(long)]
     pub out: PathBuf,
+    #[command(flatten)]
+    pub device: DeviceArg,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
@@ -181,6 +186,7 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
     if !(args.kimg > 0.0 && args.kimg.is_finite()) {
         bail!("--kimg must be positive, got {}", args.kimg);
     }
+    let opened = args.device.open()?;
     let data = MapDataset::load(&args.data)
         .with_context(|| format!("reading training maps from {}", args.data.display()))?;
     if let Some(r) = args.resolution
@@ -211,7 +217,7 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
         );
     }
     let resuming = args.resume && latest.is_some();
-    let config = if resuming {
+    let mut config = if resuming {
         // Continue under the run's own configuration; only the length and the learning
         // rates may change.
         let mut c = checkpoint::load_config(&args.out)?.with_kimg(args.kimg);
@@ -228,6 +234,7 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
     config
         .validate()
         .with_context(|| format!("training on {}", args.data.display()))?;
+    config.device = Some(opened.description.clone());
     if resuming {
         checkpoint::save_config(&args.out, &config)?;
     }
@@ -238,7 +245,7 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
         ProgressStyle::with_template("train {bar:40} {pos}/{len} G {msg} [{elapsed} < {eta}]")
             .map_err(|e| anyhow::anyhow!("progress style: {e}"))?,
     );
-    let device = hc_geom::backend::cpu_autodiff();
+    let device = opened.device.clone().autodiff();
     let start = std::time::Instant::now();
     let mut last = None;
     let result = train_on(
@@ -287,7 +294,7 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
         d_loss: stats.d_loss,
         seconds: start.elapsed().as_secs_f64(),
     }
-    .print(args.json)
+    .print_on(args.json, &opened)
 }
 
 pub fn generate_maps(args: &GenerateArgs) -> anyhow::Result<()> {
@@ -300,7 +307,8 @@ pub fn generate_maps(args: &GenerateArgs) -> anyhow::Result<()> {
     if args.batch == 0 {
         bail!("--batch must be positive");
     }
-    let device = hc_geom::backend::device(hc_geom::backend::BackendKind::Cpu)?;
+    let opened = args.device.open()?;
+    let device = opened.device.clone();
     let context = || format!("generating from the run {}", args.run.display());
     let config = checkpoint::load_config(&args.run).with_context(context)?;
     let (c, r) = (config.generator.channels, config.generator.resolution);
@@ -333,5 +341,5 @@ pub fn generate_maps(args: &GenerateArgs) -> anyhow::Result<()> {
         resolution: r,
         files,
     }
-    .print(args.json)
+    .print_on(args.json, &opened)
 }

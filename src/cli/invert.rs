@@ -10,6 +10,7 @@ use anyhow::bail;
 use clap::{Args, ValueEnum};
 use hc_invert::{LatentSpace, MapLoss, PointTerm};
 
+use super::device::DeviceArg;
 use super::Report;
 use super::out_of_range;
 use crate::pipeline::OptionOutOfRange;
@@ -109,6 +110,8 @@ pub struct InvertArgs {
     pub w_avg_samples: usize,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    #[command(flatten)]
+    pub device: DeviceArg,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
@@ -221,6 +224,7 @@ impl Report for InvertSummary {
 
 pub fn run(args: &InvertArgs) -> anyhow::Result<()> {
     let options = args.options()?;
-    let device = hc_geom::backend::cpu_autodiff();
-    invert(&options, &device)?.summary.print(args.json)
+    let opened = args.device.open()?;
+    let device = opened.device.clone().autodiff();
+    invert(&options, &device)?.summary.print_on(args.json, &opened)
 }

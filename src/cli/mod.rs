@@ -3,6 +3,7 @@
 
 mod complete;
 mod demo;
+mod device;
 mod eval;
 mod fit;
 mod gan;

@@ -1,5 +1,6 @@
 //! Printing a command's result for people or, with `--json`, for programs.
 
+use hc_geom::backend::OpenedDevice;
 use serde::Serialize;
 
 /// A command's result: printed as text, or as one JSON object with `--json`.
@@ -16,4 +17,31 @@ pub trait Report: Serialize {
         }
         Ok(())
     }
+
+    /// [`print`](Report::print) for a command that computed on `device`: the JSON form
+    /// gains a `device` field (backend and adapter in words), the text form a line on stderr.
+    fn print_on(&self, json: bool, device: &OpenedDevice) -> anyhow::Result<()>
+    where
+        Self: Sized,
+    {
+        if json {
+            let summary = OnDevice {
+                device: &device.description,
+                summary: self,
+            };
+            println!("{}", serde_json::to_string_pretty(&summary)?);
+        } else {
+            println!("{}", self.text());
+            eprintln!("device: {}", device.description);
+        }
+        Ok(())
+    }
+}
+
+/// A summary with the device it was computed on, as one flat JSON object.
+#[derive(Serialize)]
+struct OnDevice<'a, T: Serialize> {
+    device: &'a str,
+    #[serde(flatten)]
+    summary: &'a T,
 }

@@ -6,6 +6,7 @@ use anyhow::bail;
 use clap::{Args, ValueEnum};
 use hc_optim::register::{DataTerm, NormalOffsets, RegistrationConfig, Stages};
 
+use super::device::DeviceArg;
 use super::Report;
 use super::progress::Bars;
 use crate::pipeline::dataset::Shard;
@@ -86,6 +87,8 @@ pub struct RegisterArgs {
     /// normals (see `scan_cleanup` in the config for the single steps).
     #[arg(long)]
     pub no_scan_cleanup: bool,
+    #[command(flatten)]
+    pub device: DeviceArg,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
@@ -231,7 +234,8 @@ impl Report for DatasetSummary {
 
 pub fn run(args: &RegisterArgs) -> anyhow::Result<()> {
     let options = args.options()?;
-    let device = hc_geom::backend::cpu_autodiff();
+    let opened = args.device.open()?;
+    let device = opened.device.clone().autodiff();
     let summary = register_dataset(
         &args.data,
         &args.out,
@@ -247,7 +251,7 @@ pub fn run(args: &RegisterArgs) -> anyhow::Result<()> {
         }
         Err(e) => e,
     })?;
-    summary.print(args.json)?;
+    summary.print_on(args.json, &opened)?;
     let failed = summary.count("failed");
     if failed > 0 {
         bail!(

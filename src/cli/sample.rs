@@ -17,6 +17,7 @@ use hc_optim::detail::animate::read_expression_sequence;
 use hc_optim::detail::{DenseTemplate, Derivation, DetailConfig};
 use serde::Serialize;
 
+use super::device::DeviceArg;
 use super::Report;
 use crate::pipeline::sample::{
     HeadReport, LoadedHead, Nearest, PreviewOptions, TemplateSpec, coarse_vertices, load_head,
@@ -161,6 +162,8 @@ pub struct SampleArgs {
     pub out: PathBuf,
     #[command(flatten)]
     pub detail: DetailArgs,
+    #[command(flatten)]
+    pub device: DeviceArg,
     #[arg(long)]
     pub json: bool,
 }
@@ -222,7 +225,8 @@ pub fn sample(args: &SampleArgs) -> anyhow::Result<()> {
         bail!("--interpolate needs --run and --count ≥ 2 (it joins samples 0 and 1)");
     }
     let config = args.detail.config()?;
-    let device = hc_geom::backend::device(hc_geom::backend::BackendKind::Cpu)?;
+    let opened = args.device.open()?;
+    let device = opened.device.clone();
     let spec = TemplateSpec::resolve(&args.detail.spec(), args.run.as_deref())?;
     let head = load_head(&spec, &device)?;
     let dense = DenseTemplate::build(
@@ -309,7 +313,7 @@ pub fn sample(args: &SampleArgs) -> anyhow::Result<()> {
         args.out.join("summary.json"),
         serde_json::to_string_pretty(&summary)?.as_bytes(),
     )?;
-    summary.print(args.json)
+    summary.print_on(args.json, &opened)
 }
 
 /// A map file with 3 (offsets) or 6 (training sample) channels; errors name the file.
@@ -472,6 +476,8 @@ pub struct AnimateArgs {
     pub out: PathBuf,
     #[command(flatten)]
     pub detail: DetailArgs,
+    #[command(flatten)]
+    pub device: DeviceArg,
     #[arg(long)]
     pub json: bool,
 }
@@ -509,7 +515,8 @@ pub fn animate(args: &AnimateArgs) -> anyhow::Result<()> {
         DerivationArg::Subdivision => Derivation::Subdivision,
         DerivationArg::Barycentric => Derivation::Barycentric,
     };
-    let device = hc_geom::backend::device(hc_geom::backend::BackendKind::Cpu)?;
+    let opened = args.device.open()?;
+    let device = opened.device.clone();
     let spec = TemplateSpec::resolve(&args.detail.spec(), args.run.as_deref())?;
     let head = load_head(&spec, &device)?;
     let Some(model) = &head.model else {
@@ -597,5 +604,5 @@ pub fn animate(args: &AnimateArgs) -> anyhow::Result<()> {
         seam_jump_after_mm: 1e3 * detailed.seam.jump_after,
         files,
     }
-    .print(args.json)
+    .print_on(args.json, &opened)
 }

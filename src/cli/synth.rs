@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 
+use super::device::DeviceArg;
 use super::Report;
 use super::model_arg::ModelArg;
 use super::out_of_range;
@@ -44,6 +45,8 @@ pub struct SynthArgs {
     /// ablations; the truth is always in `gt_flame.ply`).
     #[arg(long, conflicts_with = "fit_iterations")]
     pub oracle_coarse: bool,
+    #[command(flatten)]
+    pub device: DeviceArg,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
@@ -92,6 +95,7 @@ impl SynthArgs {
 
 pub fn run(args: &SynthArgs) -> anyhow::Result<()> {
     let options = args.options()?;
-    let device = hc_geom::backend::device(hc_geom::backend::BackendKind::Cpu)?;
-    write_dataset(&options, &device, &Bars::new())?.print(args.json)
+    let opened = args.device.open()?;
+    let device = opened.device.clone();
+    write_dataset(&options, &device, &Bars::new())?.print_on(args.json, &opened)
 }

@@ -5,7 +5,6 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, bail};
 use clap::{Args, Subcommand};
 use hc_geom::TriMesh;
-use hc_geom::backend::{BackendKind, device};
 use hc_geom::io::{read_mesh, write_npy, write_png};
 use hc_geom::uv::{
     BakeOptions, SEAM_TOLERANCE, UvLayout, UvMap, bake_offset_map, map_to_tensor, preview_layout,
@@ -15,6 +14,7 @@ use hc_geom::uv::{
 use ndarray::{ArrayD, IxDyn};
 use serde::Serialize;
 
+use super::device::DeviceArg;
 use super::Report;
 
 #[derive(Debug, Subcommand)]
@@ -78,6 +78,8 @@ pub struct SampleArgs {
     /// Working units per mesh unit of a `.png` map.
     #[arg(long, default_value_t = 120.0)]
     pub working_scale: f32,
+    #[command(flatten)]
+    pub device: DeviceArg,
     /// Print a JSON summary instead of text.
     #[arg(long)]
     pub json: bool,
@@ -289,13 +291,14 @@ fn read_offset_map(path: &Path, working_scale: f32) -> anyhow::Result<UvMap> {
 }
 
 fn sample(args: &SampleArgs) -> anyhow::Result<()> {
+    let opened = args.device.open()?;
     let template = read_mesh(&args.template)?;
     let map = read_offset_map(&args.map, args.working_scale)?;
     let layout = resolve_layout(args.layout.as_deref(), &template, &args.template)?;
     let (nv, faces) = (template.num_vertices(), template.faces());
     let copies = vertex_corner_uvs(nv, faces, &layout, SEAM_TOLERANCE)?;
     // Every distinct corner UV is one sample of the differentiable sampler (here on the
-    // CPU without autodiff); a vertex's offset is the mean over its copies.
+    // chosen device without autodiff); a vertex's offset is the mean over its copies.
     let points: Vec<f64> = copies
         .iter()
         .flatten()
@@ -303,7 +306,7 @@ fn sample(args: &SampleArgs) -> anyhow::Result<()> {
         .collect();
     let mut offsets = vec![0.0f32; nv * 3];
     if !points.is_empty() {
-        let dev = device(BackendKind::Cpu)?;
+        let dev = opened.device.clone();
         let n = points.len() / 2;
         let dtype = hc_geom::backend::default_float_dtype(&dev);
         let uv = hc_geom::tensor::floats_to_tensor(points, [n, 2], &dev, dtype);
@@ -329,7 +332,7 @@ fn sample(args: &SampleArgs) -> anyhow::Result<()> {
         seam_vertices: seams.iter().filter(|s| **s).count(),
         max_abs_offset: max_abs,
     }
-    .print(args.json)
+    .print_on(args.json, &opened)
 }
 
 /// What `uv preview` reports.

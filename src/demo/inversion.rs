@@ -80,6 +80,8 @@ pub struct PointsInversion {
 pub struct InversionOptions<'a> {
     /// The demo folder (paths in the summary are relative to it).
     pub root: &'a Path,
+    /// Where the inversions run (with autodiff).
+    pub device: &'a burn::tensor::Device,
     /// The trained run.
     pub run: &'a Path,
     /// The training maps (the mean map is theirs).
@@ -123,14 +125,13 @@ fn run_inversion(
 ) -> anyhow::Result<Inverted> {
     progress.start(0, "invert", 0);
     progress.advance(0, 0, what);
-    let device = hc_geom::backend::cpu_autodiff();
     let inverted = invert(
         &InvertOptions {
             map_scale: o.map_scale,
             seed: o.seed,
             ..options
         },
-        &device,
+        o.device,
     );
     progress.finish(0);
     inverted

@@ -24,6 +24,7 @@ use hc_gan::GeneratorConfig;
 use hc_gan::dataset::MapDataset;
 use hc_gan::train::{Progress, TrainConfig, generate, train_on, write_maps};
 use hc_geom::TriMesh;
+use hc_geom::backend::OpenedDevice;
 use hc_geom::subdiv::SubdivisionParams;
 use hc_optim::register::{RegistrationConfig, StageConfig};
 use serde::Serialize;
@@ -99,6 +100,8 @@ impl DemoSettings {
 pub struct DemoSummary {
     pub out: PathBuf,
     pub settings: DemoSettings,
+    /// The device every stage ran on, in words.
+    pub device: String,
     pub seconds: f64,
     /// Per scan: status, times, final losses, and the mean distance to the ground-truth
     /// displaced surface before / after stage 1 / after stage 2 (mm).
@@ -134,11 +137,13 @@ pub struct AnimationSummary {
 }
 
 /// Run the whole chain with `settings` into `out` (new or empty, or a previous demo's with
-/// `overwrite`: see [`output::DemoOutput`]); returns the summary it also writes.
+/// `overwrite`: see [`output::DemoOutput`]) on `device` (without autodiff: the stages that
+/// optimise add it); returns the summary it also writes.
 pub fn run(
     settings: &DemoSettings,
     out: &Path,
     overwrite: bool,
+    device: &OpenedDevice,
     progress: &dyn ProgressSink,
 ) -> anyhow::Result<DemoSummary> {
     let settings = settings.clone();
@@ -146,11 +151,12 @@ pub fn run(
     let start = std::time::Instant::now();
     // Each stage writes into its own folder, replaced whole on a re-run.
     let mut output = output::DemoOutput::claim(out, overwrite)?;
-    let cpu = hc_geom::backend::device(hc_geom::backend::BackendKind::Cpu)?;
+    let plain = device.device.clone();
+    let autodiff = device.device.clone().autodiff();
     let data = output.stage("data")?;
     write_dataset(
         &settings.synth_options(data.clone(), settings.seed),
-        &cpu,
+        &plain,
         progress,
     )
     .context("synthesising the dataset")?;
@@ -188,14 +194,13 @@ pub fn run(
         training_size: settings.gan_resolution,
         ..RegisterOptions::default()
     };
-    let device = hc_geom::backend::cpu_autodiff();
     let registration = register_dataset(
         &data,
         &registrations,
         Shard::ALL,
         false,
         &options,
-        &device,
+        &autodiff,
         progress,
     )?;
     if registration.count("failed") > 0 {
@@ -218,16 +223,16 @@ pub fn run(
         let bytes = std::fs::read(&from).with_context(|| format!("reading {}", from.display()))?;
         hc_geom::io::write_atomic(&to, &bytes)?;
     }
-    let gan = train_gan(&settings, &maps_dir, &output.stage("gan")?, progress)?;
+    let gan = train_gan(&settings, &maps_dir, &output.stage("gan")?, device, progress)?;
     let samples = output.stage("samples")?;
-    let (maps, c, r) = generate(&out.join("gan"), settings.samples, 1.0, settings.seed, &cpu)?;
+    let (maps, c, r) = generate(&out.join("gan"), settings.samples, 1.0, settings.seed, &plain)?;
     write_maps(&maps, c, r, &samples)?;
 
     // Detailed heads on random identities: the GAN's maps, the PCA baseline's maps, and
     // the bare (pre-smoothed) templates of the same identities; then Table 1 against a
     // held-out synthetic set that nothing above has seen.
-    let template = HeadTemplate::built_in(&settings.model, settings.subdivision, &cpu)?;
-    let ours = template.apply(&maps, c, r, settings.seed, &output.stage("heads")?, &cpu)?;
+    let template = HeadTemplate::built_in(&settings.model, settings.subdivision, &plain)?;
+    let ours = template.apply(&maps, c, r, settings.seed, &output.stage("heads")?, &plain)?;
     let dataset = MapDataset::load(&maps_dir)?;
     let components = dataset.len().saturating_sub(1).clamp(1, 16);
     let pca_maps = pca_maps(&dataset, components, settings.samples, settings.seed)?;
@@ -237,7 +242,7 @@ pub fn run(
         dataset.resolution,
         settings.seed,
         &output.stage("pca_heads")?,
-        &cpu,
+        &plain,
     )?;
     let animation = animate(
         &settings,
@@ -246,7 +251,7 @@ pub fn run(
         c,
         r,
         output.stage("animation")?,
-        &cpu,
+        &plain,
         progress,
     )?;
 
@@ -255,7 +260,7 @@ pub fn run(
         count: settings.subjects.max(2),
         ..settings.synth_options(heldout.clone(), settings.seed.wrapping_add(1000))
     };
-    write_dataset(&heldout_options, &cpu, progress).context("synthesising the held-out set")?;
+    write_dataset(&heldout_options, &plain, progress).context("synthesising the held-out set")?;
     // One held-out scan registered like the training scans: the map the UV inversion
     // completes (never seen by the GAN or the PCA).
     let heldout_registrations = output.stage("heldout_registration")?;
@@ -269,7 +274,7 @@ pub fn run(
         first_heldout,
         false,
         &options,
-        &device,
+        &autodiff,
         progress,
     )?;
     let heldout_map = match heldout_registration.scans.first() {
@@ -286,6 +291,7 @@ pub fn run(
         &output.stage("inversion")?,
         &inversion::InversionOptions {
             root: out,
+            device: &autodiff,
             run: &out.join("gan"),
             maps: &maps_dir,
             target_map: &heldout_map,
@@ -314,6 +320,7 @@ pub fn run(
     let mut summary = DemoSummary {
         out: out.clone(),
         settings,
+        device: device.description.clone(),
         seconds: 0.0,
         registration,
         gan,
@@ -390,6 +397,7 @@ fn train_gan(
     settings: &DemoSettings,
     maps: &Path,
     run: &Path,
+    device: &OpenedDevice,
     progress: &dyn ProgressSink,
 ) -> anyhow::Result<GanSummary> {
     let data = MapDataset::load(maps).with_context(|| format!("reading {}", maps.display()))?;
@@ -407,13 +415,14 @@ fn train_gan(
         .with_kimg(settings.gan_kimg)
         .with_seed(settings.seed)
         .with_sample_every(0)
-        .with_checkpoint_every(u64::MAX); // one checkpoint, at the end
+        .with_checkpoint_every(u64::MAX) // one checkpoint, at the end
+        .with_device(Some(device.description.clone()));
     config.validate()?;
     progress.start(0, "train", config.total_steps());
-    let device = hc_geom::backend::cpu_autodiff();
     let start = std::time::Instant::now();
     let mut last = None;
-    let t = train_on(config, &data, run, false, &device, &mut |p: &Progress| {
+    let autodiff = device.device.clone().autodiff();
+    let t = train_on(config, &data, run, false, &autodiff, &mut |p: &Progress| {
         progress.advance(
             0,
             p.stats.step,

@@ -79,6 +79,10 @@ pub struct TrainConfig {
     /// Stop when |loss| exceeds this (divergence).
     #[config(default = 1e4)]
     pub divergence_threshold: f64,
+    /// The device the run last trained on, in words (`cpu (flex)`, `wgpu:0 NVIDIA …`): a
+    /// record of where it ran, not a setting; a run may resume on another device.
+    #[config(default = "None")]
+    pub device: Option<String>,
 }
 
 /// Largest minibatch a config may ask for (HeadCraft trains with 32): a bound so that a
@@ -86,6 +90,17 @@ pub struct TrainConfig {
 pub const MAX_BATCH: usize = 1024;
 
 impl TrainConfig {
+    /// Whether `other` trains the same run: every field equal but the [`device`] record.
+    ///
+    /// [`device`]: TrainConfig::device
+    pub fn same_run(&self, other: &TrainConfig) -> bool {
+        let unrecorded = |c: &TrainConfig| TrainConfig {
+            device: None,
+            ..c.clone()
+        };
+        unrecorded(self) == unrecorded(other)
+    }
+
     /// A config whose discriminator matches `generator`.
     pub fn for_generator(generator: GeneratorConfig) -> Self {
         let d = DiscriminatorConfig::matching(&generator);

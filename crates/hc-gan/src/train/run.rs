@@ -169,12 +169,16 @@ pub fn train_on(
         )));
     }
     let mut t = if resume && checkpoint::latest(run_dir)?.is_some() {
-        let t = checkpoint::resume(run_dir, device)?;
-        if t.config != config {
+        let mut t = checkpoint::resume(run_dir, device)?;
+        if !t.config.same_run(&config) {
             return Err(GanError::Config(format!(
                 "--resume: {} holds a run with a different configuration",
                 run_dir.display()
             )));
+        }
+        if t.config.device != config.device {
+            t.config.device = config.device.clone();
+            checkpoint::save_config(run_dir, &t.config)?;
         }
         t
     } else {

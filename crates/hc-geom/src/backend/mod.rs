@@ -4,6 +4,18 @@
 //! that picks one, from cargo features and a run-time choice. `flex` is the CPU backend
 //! (measured 30–40× faster than `ndarray` on a StyleGAN2 block and the one burn 0.22
 //! recommends); `wgpu` is compiled in with the `wgpu` feature.
+//!
+//! Applications name a device with a [`DeviceSpec`] (`cpu`, `wgpu`, `wgpu:N`) and get a
+//! ready [`Device`] from [`open`], which probes the adapter first so a missing GPU is a typed
+//! [`DeviceError`], never a panic inside the first kernel launch.
+
+mod spec;
+#[cfg(feature = "wgpu")]
+mod wgpu_adapters;
+
+pub use spec::{DEVICE_ENV, DeviceError, DeviceSpec, OpenedDevice, open, open_from_env};
+#[cfg(feature = "wgpu")]
+pub use wgpu_adapters::{AdapterInfo, adapters};
 
 use std::fmt;
 use std::str::FromStr;
