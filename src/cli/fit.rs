@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, bail};
+use anyhow::bail;
 use clap::Args;
 use hc_geom::backend::{BackendKind, device};
 
@@ -11,7 +11,7 @@ use super::Report;
 use super::model_arg::ModelArg;
 use super::progress::Bars;
 use crate::pipeline::fit::{FitOptions, FitSummary, LandmarkSource, fit_scan, write_fit};
-use crate::pipeline::staging_dir;
+use crate::pipeline::output::NewOutput;
 
 #[derive(Debug, Args)]
 pub struct FitArgs {
@@ -122,39 +122,16 @@ impl FitArgs {
     }
 }
 
-/// Refuse an output folder that exists and holds anything.
-fn check_out(out: &std::path::Path) -> anyhow::Result<()> {
-    if out.exists()
-        && std::fs::read_dir(out)
-            .with_context(|| format!("reading {}", out.display()))?
-            .next()
-            .is_some()
-    {
-        bail!("{} exists and is not empty", out.display());
-    }
-    Ok(())
-}
-
 pub fn run(args: &FitArgs) -> anyhow::Result<()> {
     let options = args.options()?;
-    check_out(&args.out)?;
+    NewOutput::check(&args.out)?;
     let dev = device(BackendKind::Cpu)?;
     let model = args.model.load(&dev)?;
     let mut fitted = fit_scan(&model, &options, &dev, &Bars::new())?;
     fitted.summary.out = args.out.clone();
     // Staged beside the output folder and renamed into place once complete.
-    let staging = staging_dir(&args.out)?;
-    let written = write_fit(&staging, &fitted).and_then(|()| {
-        if args.out.exists() {
-            std::fs::remove_dir(&args.out)
-                .with_context(|| format!("replacing the empty {}", args.out.display()))?;
-        }
-        std::fs::rename(&staging, &args.out)
-            .with_context(|| format!("moving the fit to {}", args.out.display()))
-    });
-    if let Err(e) = written {
-        let _ = std::fs::remove_dir_all(&staging);
-        return Err(e);
-    }
+    let claimed = NewOutput::prepare(&args.out)?;
+    write_fit(claimed.staging(), &fitted)?;
+    claimed.commit()?;
     fitted.summary.print(args.json)
 }

@@ -1,18 +1,17 @@
-//! `headcraft train` and `headcraft generate`: StyleGAN2 on a folder of UV maps.
+//! `headcraft train` and `headcraft generate`: StyleGAN2 on a folder of UV maps. The flags
+//! become [`TrainOptions`] / [`GenerateOptions`]; [`crate::pipeline::gan`] does the work.
 
 use std::path::PathBuf;
 
-use anyhow::{Context, bail};
 use clap::Args;
-use hc_gan::GanError;
-use hc_gan::GeneratorConfig;
-use hc_gan::checkpoint;
-use hc_gan::dataset::MapDataset;
-use hc_gan::train::{GENERATE_BATCH, MapWriter, Progress, TrainConfig, generate_each, train_on};
-use indicatif::{ProgressBar, ProgressStyle};
-use serde::Serialize;
+use hc_gan::train::GENERATE_BATCH;
 
 use super::Report;
+use super::out_of_range;
+use super::progress::Bars;
+use crate::pipeline::gan::{
+    GenerateOptions, GenerateSummary, TrainOptions, TrainSummary, generate, train as train_run,
+};
 
 #[derive(Debug, Args)]
 pub struct TrainArgs {
@@ -102,19 +101,6 @@ pub struct GenerateArgs {
     pub json: bool,
 }
 
-/// What `train` reports.
-#[derive(Debug, Serialize)]
-pub struct TrainSummary {
-    pub run: PathBuf,
-    pub maps: usize,
-    pub channels: usize,
-    pub resolution: usize,
-    pub steps: u64,
-    pub g_loss: f64,
-    pub d_loss: f64,
-    pub seconds: f64,
-}
-
 impl Report for TrainSummary {
     fn text(&self) -> String {
         format!(
@@ -131,16 +117,6 @@ impl Report for TrainSummary {
     }
 }
 
-/// What `generate` reports.
-#[derive(Debug, Serialize)]
-pub struct GenerateSummary {
-    pub out: PathBuf,
-    pub count: usize,
-    pub channels: usize,
-    pub resolution: usize,
-    pub files: Vec<PathBuf>,
-}
-
 impl Report for GenerateSummary {
     fn text(&self) -> String {
         format!(
@@ -153,185 +129,55 @@ impl Report for GenerateSummary {
     }
 }
 
-/// The training config for `args` on data of `channels × resolution²`.
-fn train_config(args: &TrainArgs, channels: usize, resolution: usize) -> TrainConfig {
-    let g = GeneratorConfig::new()
-        .with_z_dim(args.latent)
-        .with_w_dim(args.latent)
-        .with_mapping_layers(args.mapping_layers)
-        .with_resolution(resolution)
-        .with_channels(channels)
-        .with_channel_base(args.channel_base)
-        .with_channel_max(args.channel_max);
-    let defaults = TrainConfig::for_generator(g.clone());
-    TrainConfig::for_generator(g)
-        .with_batch(args.batch)
-        .with_lr_g(args.lr_g.unwrap_or(defaults.lr_g))
-        .with_lr_d(args.lr_d.unwrap_or(defaults.lr_d))
-        .with_r1_gamma(args.r1_gamma)
-        .with_pl_weight(args.pl_weight)
-        .with_mirror(args.mirror)
-        .with_checkpoint_every(args.checkpoint_every)
-        .with_sample_every(args.sample_every)
-        .with_seed(args.seed)
-        .with_kimg(args.kimg)
+impl TrainArgs {
+    /// The pipeline's options; an out-of-range value is an error naming its flag.
+    pub fn options(&self) -> anyhow::Result<TrainOptions> {
+        let options = TrainOptions {
+            resolution: self.resolution,
+            kimg: self.kimg,
+            batch: self.batch,
+            latent: self.latent,
+            mapping_layers: self.mapping_layers,
+            channel_base: self.channel_base,
+            channel_max: self.channel_max,
+            r1_gamma: self.r1_gamma,
+            pl_weight: self.pl_weight,
+            lr_g: self.lr_g,
+            lr_d: self.lr_d,
+            mirror: self.mirror,
+            checkpoint_every: self.checkpoint_every,
+            sample_every: self.sample_every,
+            seed: self.seed,
+            resume: self.resume,
+            ..TrainOptions::new(self.data.clone(), self.out.clone())
+        };
+        options.validate().map_err(|e| out_of_range(&e, &[]))?;
+        Ok(options)
+    }
 }
 
 pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
-    if !(args.kimg > 0.0 && args.kimg.is_finite()) {
-        bail!("--kimg must be positive, got {}", args.kimg);
-    }
-    let data = MapDataset::load(&args.data)
-        .with_context(|| format!("reading training maps from {}", args.data.display()))?;
-    if let Some(r) = args.resolution
-        && r != data.resolution
-    {
-        bail!(
-            "{}: the maps are {}×{}, not the requested --resolution {r}",
-            args.data.display(),
-            data.resolution,
-            data.resolution
-        );
-    }
-    for (flag, lr) in [("--lr-g", args.lr_g), ("--lr-d", args.lr_d)] {
-        if let Some(lr) = lr
-            && !(lr > 0.0 && lr.is_finite())
-        {
-            bail!("{flag} must be positive and finite, got {lr}");
-        }
-    }
-    let latest = checkpoint::latest(&args.out)?;
-    if let (false, Some(l)) = (args.resume, &latest) {
-        // Starting over would replace its checkpoints at the first save.
-        bail!(
-            "{} already holds a run (checkpoint at step {}); pass --resume to continue it, or \
-             choose another --out",
-            args.out.display(),
-            l.step
-        );
-    }
-    let resuming = args.resume && latest.is_some();
-    let config = if resuming {
-        // Continue under the run's own configuration; only the length and the learning
-        // rates may change.
-        let mut c = checkpoint::load_config(&args.out)?.with_kimg(args.kimg);
-        if let Some(lr) = args.lr_g {
-            c.lr_g = lr;
-        }
-        if let Some(lr) = args.lr_d {
-            c.lr_d = lr;
-        }
-        c
-    } else {
-        train_config(args, data.channels, data.resolution)
-    };
-    config
-        .validate()
-        .with_context(|| format!("training on {}", args.data.display()))?;
-    if resuming {
-        checkpoint::save_config(&args.out, &config)?;
-    }
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
-    let total = config.total_steps();
-    let bar = ProgressBar::new(total).with_style(
-        ProgressStyle::with_template("train {bar:40} {pos}/{len} G {msg} [{elapsed} < {eta}]")
-            .map_err(|e| anyhow::anyhow!("progress style: {e}"))?,
-    );
+    let options = args.options()?;
     let device = hc_geom::backend::cpu_autodiff();
-    let start = std::time::Instant::now();
-    let mut last = None;
-    let result = train_on(
-        config,
-        &data,
-        &args.out,
-        resuming,
-        &device,
-        &mut |p: &Progress| {
-            bar.set_position(p.stats.step);
-            bar.set_message(format!(
-                "{:.3} D {:.3} ({:.1} maps/s)",
-                p.stats.g_loss, p.stats.d_loss, p.images_per_s
-            ));
-            last = Some(p.stats);
-        },
-    );
-    let t = match result {
-        Ok(t) => t,
-        Err(e @ GanError::Diverged { .. }) => {
-            bar.finish_and_clear();
-            let kept = match checkpoint::latest(&args.out) {
-                Ok(Some(l)) => format!(
-                    "the last good checkpoint (step {}) is kept in {}; --resume with a lower \
-                     --lr-g / --lr-d continues from it",
-                    l.step,
-                    args.out.display()
-                ),
-                _ => format!("{} holds no checkpoint yet", args.out.display()),
-            };
-            bail!("{e}; {kept}");
-        }
-        Err(e) => {
-            return Err(e).with_context(|| format!("training on {}", args.data.display()));
-        }
-    };
-    bar.finish_and_clear();
-    let stats = last.unwrap_or_default();
-    TrainSummary {
-        run: args.out.clone(),
-        maps: data.len(),
-        channels: data.channels,
-        resolution: data.resolution,
-        steps: t.step,
-        g_loss: stats.g_loss,
-        d_loss: stats.d_loss,
-        seconds: start.elapsed().as_secs_f64(),
+    train_run(&options, &device, &Bars::new())?.print(args.json)
+}
+
+impl GenerateArgs {
+    /// The pipeline's options; an out-of-range value is an error naming its flag.
+    pub fn options(&self) -> anyhow::Result<GenerateOptions> {
+        let options = GenerateOptions {
+            truncation: self.truncation,
+            seed: self.seed,
+            batch: self.batch,
+            ..GenerateOptions::new(self.run.clone(), self.count, self.out.clone())
+        };
+        options.validate().map_err(|e| out_of_range(&e, &[]))?;
+        Ok(options)
     }
-    .print(args.json)
 }
 
 pub fn generate_maps(args: &GenerateArgs) -> anyhow::Result<()> {
-    if args.count == 0 {
-        bail!("--count must be positive");
-    }
-    if !args.truncation.is_finite() {
-        bail!("--truncation must be finite, got {}", args.truncation);
-    }
-    if args.batch == 0 {
-        bail!("--batch must be positive");
-    }
+    let options = args.options()?;
     let device = hc_geom::backend::device(hc_geom::backend::BackendKind::Cpu)?;
-    let context = || format!("generating from the run {}", args.run.display());
-    let config = checkpoint::load_config(&args.run).with_context(context)?;
-    let (c, r) = (config.generator.channels, config.generator.resolution);
-    // Made with the first batch, so a run that cannot generate leaves no output folder.
-    let mut writer: Option<MapWriter> = None;
-    generate_each(
-        &args.run,
-        args.count,
-        args.truncation,
-        args.seed,
-        args.batch,
-        &device,
-        |_, maps| {
-            let w = match &mut writer {
-                Some(w) => w,
-                None => writer.insert(MapWriter::new(&args.out, c, r)?),
-            };
-            maps.iter().try_for_each(|m| w.push(m))
-        },
-    )
-    .with_context(context)?;
-    let files = match writer {
-        Some(w) => w.finish()?,
-        None => bail!("no maps were generated"),
-    };
-    GenerateSummary {
-        out: args.out.clone(),
-        count: args.count,
-        channels: c,
-        resolution: r,
-        files,
-    }
-    .print(args.json)
+    generate(&options, &device)?.print(args.json)
 }

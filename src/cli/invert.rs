@@ -11,8 +11,7 @@ use clap::{Args, ValueEnum};
 use hc_invert::{LatentSpace, MapLoss, PointTerm};
 
 use super::Report;
-use super::out_of_range;
-use crate::pipeline::OptionOutOfRange;
+use super::flag_named;
 use crate::pipeline::invert::{InvertOptions, InvertSummary, InvertTarget, invert};
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -173,12 +172,7 @@ impl InvertArgs {
             seed: self.seed,
             ..InvertOptions::new(self.run.clone(), target, self.out.clone())
         };
-        if let Err(e) = options.validate() {
-            return Err(match e.downcast::<OptionOutOfRange>() {
-                Ok(range) => out_of_range(&range, RENAMED),
-                Err(e) => e,
-            });
-        }
+        options.validate().map_err(|e| flag_named(e, RENAMED))?;
         Ok(options)
     }
 }

@@ -73,6 +73,15 @@ fn out_of_range(e: &crate::pipeline::OptionOutOfRange, renamed: &[(&str, &str)])
     anyhow::anyhow!("--{flag} must be {}, got {}", e.range, e.value)
 }
 
+/// A pipeline error, an out-of-range option among them reworded with its flag (`renamed`
+/// as for [`out_of_range`]).
+fn flag_named(e: anyhow::Error, renamed: &[(&str, &str)]) -> anyhow::Error {
+    match e.downcast::<crate::pipeline::OptionOutOfRange>() {
+        Ok(range) => out_of_range(&range, renamed),
+        Err(e) => e,
+    }
+}
+
 /// Run a parsed command line.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {

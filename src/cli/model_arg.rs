@@ -1,6 +1,5 @@
 //! The `--model` flag every command that builds heads shares.
 
-use anyhow::Context;
 use burn::tensor::Device;
 use clap::Args;
 use hc_optim::head::{AnyHeadModel, HeadModelSpec};
@@ -38,8 +37,6 @@ impl ModelArg {
 
     /// Load it on `device`; errors name the model.
     pub fn load(&self, device: &Device) -> anyhow::Result<AnyHeadModel> {
-        let spec = self.spec();
-        spec.load(device)
-            .with_context(|| format!("loading the head model `{spec}`"))
+        crate::pipeline::load_model(&self.spec(), device)
     }
 }

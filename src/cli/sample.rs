@@ -1,28 +1,23 @@
 //! `headcraft sample` and `headcraft animate`: detailed heads from a trained run's maps
 //! (or given map files), with metallic previews; animation through expression sequences.
+//! The flags become [`SampleOptions`] / [`AnimateOptions`]; [`crate::pipeline::sample`]
+//! does the work.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-use super::model_arg::ModelArg;
-use anyhow::{Context, bail};
+use anyhow::bail;
 use clap::{Args, ValueEnum};
-use hc_gan::checkpoint::load_generator;
-use hc_gan::dataset::{Normalization, list_maps};
-use hc_gan::latent::{draw_latents, lerp, map_latents, nearest_by_l2, slerp, synthesize_w};
-use hc_gan::train::run::normalization_path;
-use hc_geom::io::write_atomic;
-use hc_geom::subdiv::SubdivisionParams;
-use hc_geom::uv::{UvMap, WORKING_UNITS, read_map};
-use hc_optim::detail::animate::read_expression_sequence;
-use hc_optim::detail::{DenseTemplate, Derivation, DetailConfig};
-use serde::Serialize;
+use hc_optim::detail::Derivation;
 
 use super::Report;
+use super::model_arg::ModelArg;
+use super::out_of_range;
+use super::progress::Bars;
 use crate::pipeline::sample::{
-    HeadReport, LoadedHead, Nearest, PreviewOptions, TemplateSpec, coarse_vertices, load_head,
-    map_scale, sample_params, write_animation_previews, write_sample,
+    AnimateOptions, AnimateSource, AnimateSummary, DetailOptions, Expressions, PreviewOptions,
+    SampleOptions, SampleSource, SampleSummary, TemplateSpec, animate as animate_head,
+    sample as sample_heads,
 };
-use crate::pipeline::staging_dir;
 
 /// Template, post-processing and preview flags shared by `sample` and `animate`.
 #[derive(Debug, Args)]
@@ -78,50 +73,28 @@ pub struct DetailArgs {
 }
 
 impl DetailArgs {
-    fn config(&self) -> anyhow::Result<DetailConfig> {
-        if self.size == 0 || self.size > 4096 {
-            bail!("--size must be in 1..=4096, got {}", self.size);
-        }
-        if let Some(s) = self.map_scale
-            && !(s.is_finite() && s > 0.0)
-        {
-            bail!("--map-scale must be positive, got {s}");
-        }
-        let mut c = DetailConfig {
+    fn options(&self) -> DetailOptions {
+        DetailOptions {
+            template: TemplateSpec {
+                template: self.template.clone(),
+                layout: self.layout.clone(),
+                regions: self.regions.clone(),
+                model: self.model.spec(),
+                coarse: false,
+                statistics: self.statistics.clone(),
+            },
+            levels: self.levels,
             seam_rings: self.seam_rings,
             seam_iterations: self.seam_iterations,
-            seam_smooth_offsets: self.seam_offsets_only,
-            smooth_face: !self.no_face_smoothing,
+            seam_offsets_only: self.seam_offsets_only,
+            presmooth: !self.no_presmooth,
+            face_smoothing: !self.no_face_smoothing,
             map_resolution: self.map_resolution,
-            ..DetailConfig::default()
-        };
-        if let Some(l) = self.levels {
-            if !(1..=3).contains(&l) {
-                bail!("--levels must be 1..=3, got {l}");
-            }
-            c.subdivision = SubdivisionParams::Uniform { levels: l };
-        }
-        if self.no_presmooth {
-            c.presmooth.clear();
-        }
-        Ok(c)
-    }
-
-    fn spec(&self) -> TemplateSpec {
-        TemplateSpec {
-            template: self.template.clone(),
-            layout: self.layout.clone(),
-            regions: self.regions.clone(),
-            model: self.model.spec(),
-            coarse: false,
-            statistics: self.statistics.clone(),
-        }
-    }
-
-    fn preview(&self) -> PreviewOptions {
-        PreviewOptions {
-            views: self.views,
-            size: self.size,
+            map_scale: self.map_scale,
+            preview: PreviewOptions {
+                views: self.views,
+                size: self.size,
+            },
         }
     }
 }
@@ -165,14 +138,6 @@ pub struct SampleArgs {
     pub json: bool,
 }
 
-#[derive(Debug, Serialize)]
-struct SampleSummary {
-    out: PathBuf,
-    template: String,
-    heads: Vec<HeadReport>,
-    interpolations: Vec<HeadReport>,
-}
-
 impl Report for SampleSummary {
     fn text(&self) -> String {
         let mut s = format!(
@@ -200,231 +165,38 @@ impl Report for SampleSummary {
     }
 }
 
-/// Maps `[N]` of one run as raw (denormalised) values and the generator's map shape.
-struct RunMaps {
-    maps: Vec<Vec<f64>>,
-    c: usize,
-    r: usize,
-}
-
-fn to_uv_map(m: &[f64], c: usize, r: usize) -> anyhow::Result<UvMap> {
-    Ok(UvMap::from_f64(c, r, r, m)?)
+impl SampleArgs {
+    /// The pipeline's options; an out-of-range value is an error naming its flag.
+    pub fn options(&self) -> anyhow::Result<SampleOptions> {
+        if self.interpolate > 0 && (self.run.is_none() || self.count < 2) {
+            bail!("--interpolate needs --run and --count ≥ 2 (it joins samples 0 and 1)");
+        }
+        let options = SampleOptions {
+            source: match &self.run {
+                Some(run) => SampleSource::Run {
+                    run: run.clone(),
+                    count: self.count,
+                    truncation: self.truncation,
+                    interpolate: self.interpolate,
+                },
+                None => SampleSource::Maps(self.map.clone()),
+            },
+            random_identity: self.random_identity,
+            params: self.params.clone(),
+            seed: self.seed,
+            nearest: self.nearest.clone(),
+            out: self.out.clone(),
+            detail: self.detail.options(),
+        };
+        options.validate().map_err(|e| out_of_range(&e, &[]))?;
+        Ok(options)
+    }
 }
 
 pub fn sample(args: &SampleArgs) -> anyhow::Result<()> {
-    if !args.truncation.is_finite() {
-        bail!("--truncation must be finite, got {}", args.truncation);
-    }
-    if args.run.is_some() && args.count == 0 {
-        bail!("--count must be positive");
-    }
-    if args.interpolate > 0 && (args.run.is_none() || args.count < 2) {
-        bail!("--interpolate needs --run and --count ≥ 2 (it joins samples 0 and 1)");
-    }
-    let config = args.detail.config()?;
+    let options = args.options()?;
     let device = hc_geom::backend::device(hc_geom::backend::BackendKind::Cpu)?;
-    let spec = TemplateSpec::resolve(&args.detail.spec(), args.run.as_deref())?;
-    let head = load_head(&spec, &device)?;
-    let dense = DenseTemplate::build(
-        &head.mesh,
-        &head.layout,
-        &head.regions,
-        &config.subdivision,
-        config.working_scale,
-    )
-    .with_context(|| format!("building the dense template of the {}", head.description))?;
-
-    // The maps: generated by the run, or read from files.
-    let (maps, run_maps) = match &args.run {
-        Some(run) => {
-            let (maps, c, r) =
-                hc_gan::train::generate(run, args.count, args.truncation, args.seed, &device)
-                    .with_context(|| format!("generating from the run {}", run.display()))?;
-            let uv = maps
-                .iter()
-                .map(|m| to_uv_map(m, c, r))
-                .collect::<anyhow::Result<Vec<_>>>()?;
-            (uv, Some(RunMaps { maps, c, r }))
-        }
-        None => {
-            let uv = args
-                .map
-                .iter()
-                .map(|p| read_checked_map(p, config.working_scale))
-                .collect::<anyhow::Result<Vec<_>>>()?;
-            (uv, None)
-        }
-    };
-    let training = match &args.nearest {
-        Some(dir) => Some(read_training(dir)?),
-        None => None,
-    };
-
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
-    let mut heads = Vec::new();
-    for (i, map) in maps.iter().enumerate() {
-        let params = sample_params(
-            &head,
-            args.params.as_deref(),
-            args.random_identity,
-            args.random_identity,
-            args.seed.wrapping_add(i as u64),
-        )?;
-        let coarse = coarse_vertices(&head, &params, &device)?;
-        let scale = map_scale(map, args.detail.map_scale, config.working_scale);
-        let dest = args.out.join(format!("sample-{i:05}"));
-        let (_, mut report) = write_sample(
-            &dest,
-            &dense,
-            &coarse,
-            map,
-            scale,
-            &config,
-            head.model.as_ref().map(|_| &params),
-            &args.detail.preview(),
-        )
-        .with_context(|| format!("writing {}", dest.display()))?;
-        if let Some((files, data)) = &training {
-            // Mesh units per map unit times working units per mesh unit.
-            let working = scale * config.working_scale;
-            report.nearest = Some(nearest(map, working, files, data)?);
-        }
-        heads.push(report);
-    }
-
-    let mut interpolations = Vec::new();
-    if let (Some(run), Some(rm)) = (&args.run, &run_maps)
-        && args.interpolate > 0
-    {
-        interpolations = interpolate(args, run, rm, &head, &dense, &config, &device)?;
-    }
-    let summary = SampleSummary {
-        out: args.out.clone(),
-        template: head.description.clone(),
-        heads,
-        interpolations,
-    };
-    write_atomic(
-        args.out.join("summary.json"),
-        serde_json::to_string_pretty(&summary)?.as_bytes(),
-    )?;
-    summary.print(args.json)
-}
-
-/// A map file with 3 (offsets) or 6 (training sample) channels; errors name the file.
-/// Mesh units: a 16-bit PNG is decoded from working units by `working_scale`, as the
-/// `.npy` offset maps beside it store mesh units.
-fn read_checked_map(path: &Path, working_scale: f32) -> anyhow::Result<UvMap> {
-    let map = read_map(path, working_scale)?;
-    if map.channels() != 3 && map.channels() != 6 {
-        bail!(
-            "{}: a map of {} channels is neither an offset map (3) nor a training sample (6)",
-            path.display(),
-            map.channels()
-        );
-    }
-    Ok(map)
-}
-
-type Training = (Vec<PathBuf>, Vec<Vec<f64>>);
-
-/// The maps of `dir` as the training dataset reads them (working units), each in the
-/// 6-channel training layout so that offset maps and training samples compare alike.
-fn read_training(dir: &Path) -> anyhow::Result<Training> {
-    let files = list_maps(dir)?;
-    if files.is_empty() {
-        bail!("{}: no maps (.npy or .png) to compare with", dir.display());
-    }
-    let data = files
-        .iter()
-        .map(|f| -> anyhow::Result<Vec<f64>> {
-            let m = read_map(f, WORKING_UNITS)?;
-            Ok(six_channels(&m)
-                .with_context(|| format!("{}", f.display()))?
-                .to_f64())
-        })
-        .collect::<anyhow::Result<Vec<_>>>()?;
-    Ok((files, data))
-}
-
-/// A map in the 6-channel training layout: as is, or a 3-channel map split into halves.
-fn six_channels(map: &UvMap) -> anyhow::Result<UvMap> {
-    Ok(match map.channels() {
-        6 => map.clone(),
-        _ => hc_geom::uv::split_halves(map)?,
-    })
-}
-
-/// Nearest training map by L2 over the scalp: channels 3..6 of a 6-channel training
-/// sample (its right half); a 3-channel map is split into halves first. `working` turns
-/// the map's values into working units, the units the training maps are read in.
-fn nearest(
-    map: &UvMap,
-    working: f32,
-    files: &[PathBuf],
-    data: &[Vec<f64>],
-) -> anyhow::Result<Nearest> {
-    let six = six_channels(map)?;
-    let q: Vec<f64> = six
-        .data()
-        .iter()
-        .map(|&v| f64::from(v) * f64::from(working))
-        .collect();
-    let hw = six.height() * six.width();
-    let (i, d) = nearest_by_l2(&q, data, hw, 3..6)
-        .with_context(|| format!("comparing with the maps beside {}", files[0].display()))?;
-    Ok(Nearest {
-        file: files[i].clone(),
-        distance: d,
-    })
-}
-
-#[allow(clippy::too_many_arguments)]
-fn interpolate(
-    args: &SampleArgs,
-    run: &Path,
-    rm: &RunMaps,
-    head: &LoadedHead,
-    dense: &DenseTemplate,
-    config: &DetailConfig,
-    device: &burn::tensor::Device,
-) -> anyhow::Result<Vec<HeadReport>> {
-    let (g, _) = load_generator(run, device)?;
-    let norm = Normalization::load_for(&normalization_path(run), rm.c)?;
-    let zs = draw_latents(&g, 2, args.seed);
-    let ws = map_latents(&g, &zs, device)?;
-    let k = args.interpolate;
-    let ts: Vec<f64> = (0..k).map(|j| j as f64 / (k.max(2) - 1) as f64).collect();
-    let w_path: Vec<Vec<f64>> = ts.iter().map(|&t| lerp(&ws[0], &ws[1], t)).collect();
-    let z_path: Vec<Vec<f64>> = ts.iter().map(|&t| slerp(&zs[0], &zs[1], t)).collect();
-    let z_ws = map_latents(&g, &z_path, device)?;
-    let params = sample_params(head, args.params.as_deref(), false, false, 0)?;
-    let coarse = coarse_vertices(head, &params, device)?;
-    let mut out = Vec::new();
-    for (name, path) in [("w", w_path), ("z", z_ws)] {
-        let maps = synthesize_w(&g, &path, args.truncation, device)?;
-        for (j, mut m) in maps.into_iter().enumerate() {
-            norm.denormalize(&mut m, rm.r * rm.r)?;
-            let map = to_uv_map(&m, rm.c, rm.r)?;
-            let scale = map_scale(&map, args.detail.map_scale, config.working_scale);
-            let dest = args.out.join(format!("interp-{name}-{j:02}"));
-            let (_, report) = write_sample(
-                &dest,
-                dense,
-                &coarse,
-                &map,
-                scale,
-                config,
-                None,
-                &args.detail.preview(),
-            )?;
-            out.push(report);
-        }
-    }
-    // The ends of the W path are samples 0 and 1 themselves (same latents, same noise).
-    let _ = &rm.maps;
-    Ok(out)
+    sample_heads(&options, &device, &Bars::new())?.print(args.json)
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -476,16 +248,6 @@ pub struct AnimateArgs {
     pub json: bool,
 }
 
-#[derive(Debug, Serialize)]
-struct AnimateSummary {
-    out: PathBuf,
-    frames: usize,
-    dense_vertices: usize,
-    seam_jump_before_mm: f32,
-    seam_jump_after_mm: f32,
-    files: Vec<PathBuf>,
-}
-
 impl Report for AnimateSummary {
     fn text(&self) -> String {
         format!(
@@ -497,105 +259,45 @@ impl Report for AnimateSummary {
     }
 }
 
-pub fn animate(args: &AnimateArgs) -> anyhow::Result<()> {
-    if args.expressions.is_none() && args.frames == 0 {
-        bail!("--frames must be positive");
+impl AnimateArgs {
+    /// The pipeline's options; an out-of-range value is an error naming its flag.
+    pub fn options(&self) -> anyhow::Result<AnimateOptions> {
+        let source = match (&self.run, &self.map) {
+            (Some(run), _) => AnimateSource::Run {
+                run: run.clone(),
+                index: self.index,
+                truncation: self.truncation,
+            },
+            (None, Some(p)) => AnimateSource::Map(p.clone()),
+            (None, None) => bail!("give --run or --map"),
+        };
+        let options = AnimateOptions {
+            source,
+            expressions: match &self.expressions {
+                Some(p) => Expressions::File(p.clone()),
+                None => Expressions::Generated {
+                    frames: self.frames,
+                    amplitude: self.amplitude,
+                },
+            },
+            seed: self.seed,
+            random_identity: self.random_identity,
+            params: self.params.clone(),
+            derivation: match self.derivation {
+                DerivationArg::Subdivision => Derivation::Subdivision,
+                DerivationArg::Barycentric => Derivation::Barycentric,
+            },
+            gif: self.gif,
+            out: self.out.clone(),
+            detail: self.detail.options(),
+        };
+        options.validate().map_err(|e| out_of_range(&e, &[]))?;
+        Ok(options)
     }
-    if !(args.amplitude.is_finite() && args.truncation.is_finite()) {
-        bail!("--amplitude and --truncation must be finite");
-    }
-    let mut config = args.detail.config()?;
-    config.derivation = match args.derivation {
-        DerivationArg::Subdivision => Derivation::Subdivision,
-        DerivationArg::Barycentric => Derivation::Barycentric,
-    };
-    let device = hc_geom::backend::device(hc_geom::backend::BackendKind::Cpu)?;
-    let spec = TemplateSpec::resolve(&args.detail.spec(), args.run.as_deref())?;
-    let head = load_head(&spec, &device)?;
-    let Some(model) = &head.model else {
-        bail!(
-            "{}: animation needs a head model's parameters (--model)",
-            head.description
-        );
-    };
-    let dims = hc_optim::head::HeadModel::dims(model);
-    let map = match (&args.run, &args.map) {
-        (Some(run), _) => {
-            let (maps, c, r) =
-                hc_gan::train::generate(run, args.index + 1, args.truncation, args.seed, &device)
-                    .with_context(|| format!("generating from the run {}", run.display()))?;
-            to_uv_map(&maps[args.index], c, r)?
-        }
-        (None, Some(p)) => read_checked_map(p, config.working_scale)?,
-        (None, None) => bail!("give --run or --map"),
-    };
-    let sequence = match &args.expressions {
-        Some(p) => read_expression_sequence(p, dims.expression)?,
-        None => crate::pipeline::heads::performance(model, args.frames, args.amplitude, args.seed),
-    };
-    let base = sample_params(
-        &head,
-        args.params.as_deref(),
-        false,
-        args.random_identity,
-        args.seed,
-    )?;
-    let mut neutral = base.clone();
-    neutral.expression.iter_mut().for_each(|x| *x = 0.0);
-    let dense = DenseTemplate::build(
-        &head.mesh,
-        &head.layout,
-        &head.regions,
-        &config.subdivision,
-        config.working_scale,
-    )?;
-    let coarse = coarse_vertices(&head, &neutral, &device)?;
-    let scale = map_scale(&map, args.detail.map_scale, config.working_scale);
-    let detailed = hc_optim::detail::DetailedHead::new(dense, &coarse, &map, scale, &config)?;
+}
 
-    let staging = staging_dir(&args.out)?;
-    let run = || -> anyhow::Result<Vec<PathBuf>> {
-        let meshes = crate::pipeline::sample::write_animation_frames(
-            &staging,
-            &head,
-            &detailed,
-            &base,
-            &sequence,
-            &device,
-            &mut |_| {},
-        )?;
-        let mut files = write_animation_previews(&staging, &meshes, args.detail.size, args.gif)?;
-        files.extend(crate::pipeline::sample::write_previews(
-            &staging,
-            &detailed.mesh(detailed.detailed.clone())?,
-            &args.detail.preview(),
-        )?);
-        Ok(files)
-    };
-    let files = match run() {
-        Ok(f) => f,
-        Err(e) => {
-            let _ = std::fs::remove_dir_all(&staging);
-            return Err(e);
-        }
-    };
-    if args.out.exists() {
-        std::fs::remove_dir_all(&args.out)
-            .with_context(|| format!("replacing {}", args.out.display()))?;
-    }
-    std::fs::rename(&staging, &args.out)
-        .with_context(|| format!("moving {} into place", args.out.display()))?;
-    let files = files
-        .iter()
-        .map(|f| args.out.join(f.file_name().unwrap_or_default()))
-        .collect();
-    AnimateSummary {
-        out: args.out.clone(),
-        frames: sequence.len(),
-        dense_vertices: detailed.detailed.len(),
-        seam_jump_before_mm: 1e3 * detailed.seam.jump_before,
-        seam_jump_after_mm: 1e3 * detailed.seam.jump_after,
-        files,
-    }
-    .print(args.json)
+pub fn animate(args: &AnimateArgs) -> anyhow::Result<()> {
+    let options = args.options()?;
+    let device = hc_geom::backend::device(hc_geom::backend::BackendKind::Cpu)?;
+    animate_head(&options, &device, &Bars::new())?.print(args.json)
 }

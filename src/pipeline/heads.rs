@@ -64,14 +64,7 @@ impl HeadTemplate {
             subdivision,
             ..DetailConfig::default()
         };
-        let dense = DenseTemplate::build(
-            &head.mesh,
-            &head.layout,
-            &head.regions,
-            &config.subdivision,
-            config.working_scale,
-        )
-        .with_context(|| format!("the dense template of the {}", head.description))?;
+        let dense = head.dense(&config)?;
         Ok(HeadTemplate {
             head,
             dense,

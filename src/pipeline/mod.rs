@@ -5,12 +5,15 @@ pub mod complete;
 pub mod dataset;
 pub mod eval;
 pub mod fit;
+pub mod gan;
 pub mod heads;
 pub mod invert;
+pub mod output;
 pub mod progress;
 pub mod register;
 pub mod sample;
 pub mod synth;
+pub mod uv;
 
 use std::path::{Path, PathBuf};
 
@@ -39,6 +42,15 @@ impl OptionOutOfRange {
             value: value.to_string(),
         })
     }
+}
+
+/// The head model `spec` names, on `device`; errors name the model.
+pub fn load_model(
+    spec: &hc_optim::head::HeadModelSpec,
+    device: &burn::tensor::Device,
+) -> anyhow::Result<hc_optim::head::AnyHeadModel> {
+    spec.load(device)
+        .with_context(|| format!("loading the head model `{spec}`"))
 }
 
 /// A fresh hidden sibling folder `.NAME.partial-PID` to stage the folder `dest` in: write

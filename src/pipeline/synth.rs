@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, bail};
+use anyhow::Context;
 use burn::tensor::Device;
 use hc_optim::head::{AnyHeadModel, HeadModel, HeadModelSpec};
 use hc_optim::synth::{
@@ -14,6 +14,7 @@ use serde::Serialize;
 
 use super::OptionOutOfRange;
 use super::fit::{FitOptions, fit_scan, write_fitted_head};
+use super::output::NewOutput;
 use super::progress::{ProgressSink, Quiet};
 
 /// What to synthesise.
@@ -108,44 +109,10 @@ pub fn write_dataset(
     progress: &dyn ProgressSink,
 ) -> anyhow::Result<SynthSummary> {
     options.validate()?;
-    let out = &options.out;
-    if out.exists() {
-        let empty = std::fs::read_dir(out)
-            .with_context(|| format!("reading {}", out.display()))?
-            .next()
-            .is_none();
-        if !empty {
-            bail!("{} exists and is not empty", out.display());
-        }
-    }
-    let name = out
-        .file_name()
-        .with_context(|| format!("{} is not a folder path", out.display()))?;
-    let parent = match out.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let staging = parent.join(format!(
-        ".{}.partial{}",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
-    match generate(options, &staging, device, progress) {
-        Ok(summary) => {
-            if out.exists() {
-                std::fs::remove_dir(out)
-                    .with_context(|| format!("replacing the empty {}", out.display()))?;
-            }
-            std::fs::rename(&staging, out)
-                .with_context(|| format!("moving the dataset to {}", out.display()))?;
-            Ok(summary)
-        }
-        Err(e) => {
-            // Only the staging folder this call created.
-            let _ = std::fs::remove_dir_all(&staging);
-            Err(e)
-        }
-    }
+    let claimed = NewOutput::prepare(&options.out)?;
+    let summary = generate(options, claimed.staging(), device, progress)?;
+    claimed.commit()?;
+    Ok(summary)
 }
 
 /// The scanner and ground-truth settings of `options`.
@@ -168,9 +135,7 @@ fn generate(
     progress: &dyn ProgressSink,
 ) -> anyhow::Result<SynthSummary> {
     let spec = options.model.clone();
-    let model = spec
-        .load(device)
-        .with_context(|| format!("loading the head model `{spec}`"))?;
+    let model = super::load_model(&spec, device)?;
     let config = synth_config(options);
     let synth = Synthesizer::new(&model, device, config.clone())?;
     // The head's topology for later stages: the template with its UV layout, and its

@@ -15,7 +15,9 @@
 //! run.
 
 pub mod evaluate;
+mod observation;
 pub mod region;
+mod run;
 pub mod views;
 
 use burn::tensor::Device;
@@ -33,7 +35,9 @@ use hc_optim::register::{Registration, RegistrationConfig, Scan};
 use serde::{Deserialize, Serialize};
 
 pub use evaluate::{SplitError, TwoWay, seen_unseen_error};
+pub use observation::{Observation, read_observation};
 pub use region::{ObservedRegion, RegionOptions, erode, observed_region};
+pub use run::{CompleteOptions, CompleteSummary, TruthScores, complete};
 pub use views::observation_mesh;
 
 /// Which completion route runs.

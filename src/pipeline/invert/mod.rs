@@ -8,7 +8,7 @@ mod outputs;
 mod points;
 mod region;
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::{Context, bail};
 use burn::tensor::Device;
@@ -20,7 +20,8 @@ use serde::Serialize;
 
 pub use outputs::{mean_map, mse, write_render};
 
-use super::{OptionOutOfRange, staging_dir};
+use super::OptionOutOfRange;
+use super::output::NewOutput;
 
 /// What the latent is fitted to.
 #[derive(Clone, Debug)]
@@ -228,21 +229,6 @@ fn load(options: &InvertOptions, device: &Device) -> anyhow::Result<Loaded> {
     })
 }
 
-/// Refuse an output folder that exists and holds anything: an inversion never writes
-/// over files it did not make.
-fn check_out(out: &Path) -> anyhow::Result<()> {
-    if out.exists() {
-        let empty = std::fs::read_dir(out)
-            .with_context(|| format!("reading {}", out.display()))?
-            .next()
-            .is_none();
-        if !empty {
-            bail!("{} exists and is not empty", out.display());
-        }
-    }
-    Ok(())
-}
-
 /// Fit the run's latent to `options.target` on `device` (an autodiff device): every output
 /// and `summary.json` are written into a staging folder renamed onto `options.out` at the
 /// end, so a failed inversion leaves nothing behind.
@@ -250,11 +236,11 @@ pub fn invert(options: &InvertOptions, device: &Device) -> anyhow::Result<Invert
     options.validate()?;
     // The inputs first: a bad run or template is reported whatever the output folder holds.
     let loaded = load(options, device)?;
-    check_out(&options.out)?;
-    let staging = staging_dir(&options.out)?;
-    let result = match &options.target {
+    let claimed = NewOutput::prepare(&options.out)?;
+    let staging = claimed.staging();
+    let mut inverted = match &options.target {
         InvertTarget::Map { map, mask } => {
-            map::invert_map(options, map, mask.as_deref(), &loaded, &staging, device)
+            map::invert_map(options, map, mask.as_deref(), &loaded, staging, device)
         }
         InvertTarget::Region {
             map,
@@ -266,41 +252,23 @@ pub fn invert(options: &InvertOptions, device: &Device) -> anyhow::Result<Invert
             (map, mask.as_deref()),
             (region_map, region),
             &loaded,
-            &staging,
+            staging,
             device,
         ),
         InvertTarget::Points { points } => {
-            points::invert_cloud(options, points, &loaded, &staging, device)
+            points::invert_cloud(options, points, &loaded, staging, device)
         }
-    };
-    let finish = |mut inverted: Inverted| -> anyhow::Result<Inverted> {
-        let summary = &mut inverted.summary;
-        // Paths as they will be once the folder is in place.
-        summary.out = options.out.clone();
-        summary.files = summary
-            .files
-            .iter()
-            .map(|f| match f.strip_prefix(&staging) {
-                Ok(rel) => options.out.join(rel),
-                Err(_) => f.clone(),
-            })
-            .collect();
-        let text = serde_json::to_string_pretty(summary)?;
-        hc_geom::io::write_atomic(staging.join("summary.json"), text.as_bytes())?;
-        if options.out.exists() {
-            std::fs::remove_dir(&options.out)
-                .with_context(|| format!("replacing the empty {}", options.out.display()))?;
-        }
-        std::fs::rename(&staging, &options.out)
-            .with_context(|| format!("moving the outputs to {}", options.out.display()))?;
-        Ok(inverted)
-    };
-    match result.and_then(finish) {
-        Ok(s) => Ok(s),
-        Err(e) => {
-            // Only the staging folder this call created.
-            let _ = std::fs::remove_dir_all(&staging);
-            Err(e)
-        }
-    }
+    }?;
+    let summary = &mut inverted.summary;
+    // Paths as they will be once the folder is in place.
+    summary.out = options.out.clone();
+    summary.files = summary
+        .files
+        .iter()
+        .map(|f| claimed.final_path(f))
+        .collect();
+    let text = serde_json::to_string_pretty(summary)?;
+    hc_geom::io::write_atomic(staging.join("summary.json"), text.as_bytes())?;
+    claimed.commit()?;
+    Ok(inverted)
 }

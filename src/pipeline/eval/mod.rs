@@ -6,6 +6,10 @@
 //! samples heads from a trained run passes them directly; [`load_mesh_folder`] is what the
 //! CLI uses to read them from folders of OBJ/PLY files.
 
+mod run;
+
+pub use run::{EvalOptions, EvalSummary, RunMethods, evaluate};
+
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};

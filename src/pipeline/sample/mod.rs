@@ -1,10 +1,17 @@
 //! `headcraft sample` / `headcraft animate`: generated UV maps → detailed heads → previews.
+//! The jobs: [`sample`] ([`SampleOptions`]) and [`animate`] ([`AnimateOptions`]), sharing
+//! [`DetailOptions`]; below, the template resolution and the writers they are made of.
 //!
 //! Which template the maps belong to: the flags `--template` (+ `--layout`, `--regions`),
 //! else the run folder's `template.json` (`{"template": …, "layout": …, "regions": …}`,
 //! paths relative to the run), else a built-in head model (`--model`: the ICT Face Model
 //! by default). Only a head model has parameters, so random identities and animation
 //! need one; a template file is used as it is.
+
+mod animate;
+mod detail;
+mod nearest;
+mod run;
 
 use super::staging_dir;
 use std::path::{Path, PathBuf};
@@ -23,6 +30,11 @@ use hc_optim::detail::animate::{ParamValues, model_vertices};
 use hc_optim::detail::{DenseTemplate, DetailConfig, DetailedHead, HeadStatistics, random_params};
 use hc_optim::head::{AnyHeadModel, HeadModel, HeadModelSpec};
 use serde::{Deserialize, Serialize};
+
+pub use animate::{AnimateOptions, AnimateSource, AnimateSummary, Expressions, animate};
+pub use detail::{DetailOptions, load_dense};
+pub use nearest::TrainingMaps;
+pub use run::{SampleOptions, SampleSource, SampleSummary, read_head_map, sample};
 
 /// Which coarse template (and layout, regions) the maps belong to.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
@@ -85,6 +97,20 @@ pub struct LoadedHead {
     pub description: String,
 }
 
+impl LoadedHead {
+    /// The dense template of the head under `config` (its subdivision and working scale).
+    pub fn dense(&self, config: &DetailConfig) -> anyhow::Result<DenseTemplate> {
+        DenseTemplate::build(
+            &self.mesh,
+            &self.layout,
+            &self.regions,
+            &config.subdivision,
+            config.working_scale,
+        )
+        .with_context(|| format!("building the dense template of the {}", self.description))
+    }
+}
+
 /// Load the template `spec` names.
 pub fn load_head(spec: &TemplateSpec, device: &Device) -> anyhow::Result<LoadedHead> {
     let statistics = match &spec.statistics {
@@ -105,9 +131,7 @@ pub fn load_head(spec: &TemplateSpec, device: &Device) -> anyhow::Result<LoadedH
             } else {
                 spec.model.clone()
             };
-            let model = model_spec
-                .load(device)
-                .with_context(|| format!("loading the head model `{model_spec}`"))?;
+            let model = super::load_model(&model_spec, device)?;
             let t = model.template().clone();
             let statistics =
                 statistics.unwrap_or_else(|| HeadStatistics::for_prior(&model.prior()));

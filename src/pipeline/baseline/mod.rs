@@ -12,6 +12,13 @@
 //! formula `headcraft synth` uses per subject, so every method that follows it samples the
 //! same identities.
 
+mod jobs;
+
+pub use jobs::{
+    BaselineHeads, BaselineSummary, PcaHeadsOptions, PcaMapsOptions, TemplateBaselineOptions,
+    pca_head_baseline, pca_map_baseline, template_baseline,
+};
+
 use burn::tensor::Device;
 use glam::Vec3;
 use hc_gan::dataset::MapDataset;
