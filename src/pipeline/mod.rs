@@ -11,6 +11,7 @@ pub mod invert;
 pub mod output;
 pub mod progress;
 pub mod register;
+pub mod run_format;
 pub mod sample;
 pub mod synth;
 pub mod uv;

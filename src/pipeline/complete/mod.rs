@@ -26,7 +26,7 @@ use hc_gan::Generator;
 use hc_gan::dataset::Normalization;
 use hc_gan::rng::tensor_from_f64;
 use hc_geom::TriMesh;
-use hc_geom::uv::{BakeOptions, UvMap, bake_offset_map, bake_vertex_values, split_halves};
+use hc_geom::uv::{BakeOptions, UvMap, bake_offset_map, bake_vertex_values};
 use hc_invert::{
     MapLayout, MapTarget, PointsConfig, ProjectConfig, UvTemplate, invert_points, project,
 };
@@ -34,6 +34,7 @@ use hc_optim::detail::{DenseTemplate, DetailConfig, DetailedHead};
 use hc_optim::register::{Registration, RegistrationConfig, Scan};
 use serde::{Deserialize, Serialize};
 
+use super::run_format::{mask_per_value, to_run_format};
 pub use evaluate::{SplitError, TwoWay, seen_unseen_error};
 pub use observation::{Observation, read_observation};
 pub use region::{ObservedRegion, RegionOptions, erode, observed_region};
@@ -133,10 +134,7 @@ impl CompletionModel<'_> {
 
     /// A `[c, R, W]` map over the UV square in the run's format `[C, R, R]`.
     fn to_run_format(&self, square: &UvMap) -> anyhow::Result<UvMap> {
-        Ok(match self.layout() {
-            MapLayout::Square => square.clone(),
-            MapLayout::Halves => split_halves(square)?,
-        })
+        to_run_format(square, self.channels)
     }
 
     /// The detailed head of a raw map `[C·R·R]` (data units) on the fitted head.
@@ -184,13 +182,7 @@ impl CompletionModel<'_> {
             .collect();
         let (h, w) = (options.height, options.width);
         let values = self.to_run_format(&baked.map.scaled(self.map_scale as f32))?;
-        let mask1 = self.to_run_format(&UvMap::new(1, h, w, observed)?)?;
-        // The mask per value: a half's mask covers that half's channels.
-        let (c, hw) = (self.channels, self.resolution * self.resolution);
-        let per_plane = c / mask1.channels();
-        let mask: Vec<f64> = (0..c * hw)
-            .map(|i| f64::from(mask1.data()[(i / hw / per_plane) * hw + i % hw]))
-            .collect();
+        let mask = mask_per_value(&UvMap::new(1, h, w, observed)?, self.channels)?;
         let partial = values
             .to_f64()
             .iter()

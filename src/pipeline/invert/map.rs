@@ -11,8 +11,7 @@ use hc_geom::uv::{WORKING_UNITS, read_map_with_holes};
 use hc_invert::{MapTarget, hidden_error, project};
 
 use super::outputs::{
-    apply_map, mean_map, mse, read_mask, write_array, write_latent, write_map_history,
-    write_mesh_outputs,
+    mean_map, mse, read_mask, write_array, write_head, write_latent, write_map_history,
 };
 use super::{InvertOptions, InvertSummary, Inverted, Loaded};
 
@@ -135,13 +134,7 @@ pub(super) fn invert_map(
     let f = out.join("loss.csv");
     write_map_history(&f, &[("map", &p)])?;
     files.push(f);
-    let mut head = None;
-    if let Some(template) = &run.template {
-        let (mesh, uv, dims) =
-            apply_map(&completed, c, r, norm, template, options.map_scale, device)?;
-        files.extend(write_mesh_outputs(out, &mesh, &uv, dims)?);
-        head = Some(mesh);
-    }
+    let head = write_head(&completed, run, options.map_scale, out, &mut files, device)?;
 
     let mean = if complete || hidden {
         Some(mean_map(options.data.as_deref(), norm, c, r)?)

@@ -91,7 +91,7 @@ pub fn write_render(path: &Path, mesh: &TriMesh) -> anyhow::Result<()> {
 }
 
 /// Sample a raw `[C, R, R]` map onto the template: the mesh and the `[3, H, W]` UV map.
-pub(super) fn apply_map(
+fn apply_map(
     map: &[f64],
     c: usize,
     r: usize,
@@ -111,6 +111,25 @@ pub(super) fn apply_map(
     let v = template.displaced(uv.clone() / map_scale)?;
     let mesh = template.with_positions(hc_geom::tensor::tensor_to_points(v)?)?;
     Ok((mesh, to_f64_vec(uv)?, [uc, h, w]))
+}
+
+/// With a template: the head of the raw map `map` (`[C·R·R]`) on it, its outputs
+/// ([`write_mesh_outputs`]) written into `out` and appended to `files`.
+pub(super) fn write_head(
+    map: &[f64],
+    run: &super::Loaded,
+    map_scale: f64,
+    out: &Path,
+    files: &mut Vec<PathBuf>,
+    device: &Device,
+) -> anyhow::Result<Option<TriMesh>> {
+    let Some(template) = &run.template else {
+        return Ok(None);
+    };
+    let (c, r) = (run.channels, run.resolution);
+    let (mesh, uv, dims) = apply_map(map, c, r, &run.norm, template, map_scale, device)?;
+    files.extend(write_mesh_outputs(out, &mesh, &uv, dims)?);
+    Ok(Some(mesh))
 }
 
 /// The latents `[N, w_dim]` as `.npy`.

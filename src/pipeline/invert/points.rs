@@ -9,6 +9,8 @@ use hc_geom::io::read_point_cloud;
 use hc_geom::uv::UvMap;
 use hc_invert::{MapLayout, PointsConfig, Schedule, invert_points};
 
+use crate::pipeline::run_format::to_run_format;
+
 use super::outputs::{write_array, write_csv, write_latent, write_mesh_outputs};
 use super::{InvertOptions, InvertSummary, Inverted, Loaded};
 
@@ -69,13 +71,7 @@ pub(super) fn invert_cloud(
     // The generated map in the run's own format too (the training layout for 6 channels).
     let f = out.join("map.npy");
     let [uc, h, w] = fit.map_dims;
-    let own = match layout {
-        MapLayout::Square => fit.map.clone(),
-        MapLayout::Halves => {
-            let m = UvMap::from_f64(uc, h, w, &fit.map)?;
-            hc_geom::uv::split_halves(&m)?.to_f64()
-        }
-    };
+    let own = to_run_format(&UvMap::from_f64(uc, h, w, &fit.map)?, c)?.to_f64();
     write_array(&f, &[c, h, own.len() / (c * h)], &own)?;
     files.push(f);
     let f = out.join("latent.npy");

@@ -10,10 +10,9 @@ use hc_geom::uv::{WORKING_UNITS, read_map};
 use hc_invert::{MapLayout, transfer_region};
 
 use super::map::load_target;
-use super::outputs::{
-    apply_map, mse, write_array, write_latent, write_map_history, write_mesh_outputs,
-};
+use super::outputs::{mse, write_array, write_head, write_latent, write_map_history};
 use super::{InvertOptions, InvertSummary, Inverted, Loaded};
+use crate::pipeline::run_format::mask_per_value;
 
 /// The region mask as `[C·R·R]` 0/1 values: `[R, R]` (every channel), `[C, R, R]`, or for a
 /// 6-channel training-layout run the UV square `[R, 2R]`, split into the two halves like
@@ -29,15 +28,8 @@ fn read_region(path: &Path, c: usize, r: usize) -> anyhow::Result<Vec<f64>> {
             .collect());
     }
     if MapLayout::for_channels(c) == MapLayout::Halves && mc == 1 && h == r && w == 2 * r {
-        // Split the UV square into the training layout's halves: channel k is half k / (C/2).
-        let halves = hc_geom::uv::split_halves(&m)?;
-        let half_c = c / 2;
-        return Ok((0..c * hw)
-            .map(|i| {
-                let (k, t) = (i / hw, i % hw);
-                bin(f64::from(halves.data()[(k / half_c) * hw + t]))
-            })
-            .collect());
+        // The UV square split into the training layout's halves, like the maps.
+        return Ok(mask_per_value(&m, c)?.into_iter().map(bin).collect());
     }
     let uv = if MapLayout::for_channels(c) == MapLayout::Halves {
         format!(", or the UV square [{r}, {}]", 2 * r)
@@ -126,13 +118,7 @@ pub(super) fn invert_region(
         &[("source", &tr.rest_source), ("region", &tr.region_source)],
     )?;
     files.push(f);
-    let mut head = None;
-    if let Some(template) = &run.template {
-        let (mesh, uv, dims) =
-            apply_map(&blended, c, r, norm, template, options.map_scale, device)?;
-        files.extend(write_mesh_outputs(out, &mesh, &uv, dims)?);
-        head = Some(mesh);
-    }
+    let head = write_head(&blended, run, options.map_scale, out, &mut files, device)?;
     let seen = (0..c * hw).filter(|&i| source.observed(i)).count();
     let summary = InvertSummary {
         route: "region",
