@@ -17,17 +17,18 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use glam::Vec3;
-use hc_gan::dataset::Normalization;
-use hc_gan::train::run::{normalization_path, write_grid_png_values};
+use hc_gan::dataset::MapDataset;
+use hc_gan::train::run::write_grid_png_values;
 use hc_geom::TriMesh;
 use hc_geom::io::{PlyEncoding, read_mesh, write_mesh, write_npy, write_ply};
+use hc_geom::uv::UvMap;
 use hc_invert::points::mean_point_distance;
 use ndarray::{ArrayD, IxDyn};
 use rand::{Rng, SeedableRng, rngs::StdRng};
 use serde::Serialize;
 
 use crate::pipeline::invert::{
-    InvertOptions, InvertTarget, Inverted, invert, mean_map, mse, write_render,
+    InvertOptions, InvertTarget, Inverted, dataset_mean, invert, mse, write_render,
 };
 use crate::pipeline::progress::ProgressSink;
 use crate::report::{Series, line_plot_png};
@@ -82,10 +83,12 @@ pub struct InversionOptions<'a> {
     pub root: &'a Path,
     /// The trained run.
     pub run: &'a Path,
-    /// The training maps (the mean map is theirs).
+    /// The training maps' folder (the mean map is theirs) and the maps themselves.
     pub maps: &'a Path,
-    /// The UV route's target: a map none of the training maps is.
+    pub dataset: &'a MapDataset,
+    /// The UV route's target, a map none of the training maps is: its file and values.
     pub target_map: &'a Path,
+    pub target: &'a UvMap,
     /// The synthetic dataset's folder (its `template.obj`: the coarse head with UVs).
     pub data: &'a Path,
     /// The held-out synthetic set (the 3D route's scan).
@@ -179,7 +182,7 @@ fn uv_route(
     let inputs = out.with_file_name("uv_inputs");
     std::fs::create_dir_all(&inputs).with_context(|| format!("creating {}", inputs.display()))?;
     let source = o.target_map;
-    let map = hc_geom::uv::read_map(source, hc_geom::uv::WORKING_UNITS)?;
+    let map = o.target;
     let (c, h, w, truth) = (map.channels(), map.height(), map.width(), map.to_f64());
     if h != w {
         bail!("{}: map is [{c}, {h}, {w}], not square", source.display());
@@ -229,8 +232,15 @@ fn uv_route(
             completed.len()
         );
     }
-    let norm = Normalization::load(&normalization_path(o.run))?;
-    let (mean, _) = mean_map(Some(o.maps), &norm, c, r)?;
+    if (o.dataset.channels, o.dataset.resolution) != (c, r) {
+        bail!(
+            "{}: the training maps are [{}, {r2}, {r2}], the target [{c}, {r}, {r}]",
+            o.maps.display(),
+            o.dataset.channels,
+            r2 = o.dataset.resolution
+        );
+    }
+    let mean = dataset_mean(o.dataset)?;
     let seen = |i: usize| mask[i % hw];
     let fraction = mask.iter().filter(|&&m| m).count() as f64 / hw as f64;
     // Observed | completed | truth | mean map, one row each.

@@ -207,18 +207,10 @@ pub fn run(
         );
     }
 
-    // The training samples, one folder of maps.
+    // The training samples, one folder of maps, and the same maps in memory.
     let maps_dir = output.stage("maps")?;
-    for s in &registration.scans {
-        let from = registrations
-            .join(&s.subject)
-            .join(&s.expression)
-            .join("training_sample.npy");
-        let to = maps_dir.join(format!("{}_{}.npy", s.subject, s.expression));
-        let bytes = std::fs::read(&from).with_context(|| format!("reading {}", from.display()))?;
-        hc_geom::io::write_atomic(&to, &bytes)?;
-    }
-    let gan = train_gan(&settings, &maps_dir, &output.stage("gan")?, progress)?;
+    let dataset = training_maps(&registration, &maps_dir)?;
+    let gan = train_gan(&settings, &dataset, &output.stage("gan")?, progress)?;
     let samples = output.stage("samples")?;
     let (maps, c, r) = generate(&out.join("gan"), settings.samples, 1.0, settings.seed, &cpu)?;
     write_maps(&maps, c, r, &samples)?;
@@ -228,7 +220,6 @@ pub fn run(
     // held-out synthetic set that nothing above has seen.
     let template = HeadTemplate::built_in(&settings.model, settings.subdivision, &cpu)?;
     let ours = template.apply(&maps, c, r, settings.seed, &output.stage("heads")?, &cpu)?;
-    let dataset = MapDataset::load(&maps_dir)?;
     let components = dataset.len().saturating_sub(1).clamp(1, 16);
     let pca_maps = pca_maps(&dataset, components, settings.samples, settings.seed)?;
     let pca = template.apply(
@@ -272,11 +263,14 @@ pub fn run(
         &device,
         progress,
     )?;
-    let heldout_map = match heldout_registration.scans.first() {
-        Some(s) if s.status == "ok" => heldout_registrations
-            .join(&s.subject)
-            .join(&s.expression)
-            .join("training_sample.npy"),
+    let (heldout_map, heldout_sample) = match heldout_registration.scans.first() {
+        Some(s) if s.status == "ok" && s.training_sample.is_some() => (
+            heldout_registrations
+                .join(&s.subject)
+                .join(&s.expression)
+                .join("training_sample.npy"),
+            s.training_sample.as_ref(),
+        ),
         _ => anyhow::bail!(
             "the held-out scan failed to register (see {})",
             heldout_registrations.join("summary.json").display()
@@ -288,7 +282,9 @@ pub fn run(
             root: out,
             run: &out.join("gan"),
             maps: &maps_dir,
+            dataset: &dataset,
             target_map: &heldout_map,
+            target: heldout_sample.context("the held-out scan's training sample")?,
             data: &data,
             heldout: &heldout,
             observed_fraction: 0.3,
@@ -385,14 +381,43 @@ fn animate(
 /// Side of each frame of `animation/strip.png`.
 pub const ANIMATION_FRAME_SIZE: u32 = 192;
 
+/// Each registered scan's training sample written into `dir` as `SUBJECT_EXPRESSION.npy`
+/// (working units), and the same maps as the dataset `train --data DIR` reads (in file
+/// name order), from the registration's returned samples.
+fn training_maps(registration: &DatasetSummary, dir: &Path) -> anyhow::Result<MapDataset> {
+    let mut named = Vec::with_capacity(registration.scans.len());
+    for s in &registration.scans {
+        let sample = s.training_sample.as_ref().with_context(|| {
+            format!(
+                "{}/{}: the registration made no training sample",
+                s.subject, s.expression
+            )
+        })?;
+        let name = format!("{}_{}.npy", s.subject, s.expression);
+        hc_geom::uv::write_map(dir.join(&name), sample, hc_geom::uv::WORKING_UNITS)?;
+        named.push((name, sample));
+    }
+    named.sort_by(|a, b| a.0.cmp(&b.0));
+    let (c, r) = match named.first() {
+        Some((_, m)) if m.height() == m.width() && m.height().is_power_of_two() => {
+            (m.channels(), m.height())
+        }
+        _ => anyhow::bail!(
+            "no square power-of-two training samples in {}",
+            dir.display()
+        ),
+    };
+    let maps = named.iter().map(|(_, m)| m.to_f64()).collect();
+    Ok(MapDataset::from_raw(maps, c, r)?)
+}
+
 /// A small StyleGAN2 (config F's structure, narrow layers) on the training samples.
 fn train_gan(
     settings: &DemoSettings,
-    maps: &Path,
+    data: &MapDataset,
     run: &Path,
     progress: &dyn ProgressSink,
 ) -> anyhow::Result<GanSummary> {
-    let data = MapDataset::load(maps).with_context(|| format!("reading {}", maps.display()))?;
     let paper = settings.profile == Profile::Paper;
     let g = GeneratorConfig::new()
         .with_z_dim(if paper { 512 } else { 64 })
@@ -413,7 +438,7 @@ fn train_gan(
     let device = hc_geom::backend::cpu_autodiff();
     let start = std::time::Instant::now();
     let mut last = None;
-    let t = train_on(config, &data, run, false, &device, &mut |p: &Progress| {
+    let t = train_on(config, data, run, false, &device, &mut |p: &Progress| {
         progress.advance(
             0,
             p.stats.step,

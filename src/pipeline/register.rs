@@ -26,7 +26,7 @@ use hc_geom::metrics::{
 use hc_geom::render::{OrthoView, render_shaded_views};
 use hc_geom::subdiv::SubdivisionParams;
 use hc_geom::uv::{
-    BakeOptions, UvLayout, WORKING_UNITS, bake_offset_map, preview_map, read_layout_npy,
+    BakeOptions, UvLayout, UvMap, WORKING_UNITS, bake_offset_map, preview_map, read_layout_npy,
     read_layout_obj, subdivide_with_parents, to_training_sample, transfer_layout,
     vertex_mask_from_uv_mask, write_map,
 };
@@ -240,6 +240,10 @@ pub struct ScanReport {
     /// What scan preparation removed (absent with `--no-scan-cleanup`).
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub scan_cleanup: Option<CleanupReport>,
+    /// The scan's training sample (`training_sample.npy`, working units) when this run
+    /// made it, for callers that go on with it; not part of the JSON.
+    #[serde(skip)]
+    pub training_sample: Option<UvMap>,
 }
 
 /// The files every finished scan folder holds.
@@ -370,10 +374,12 @@ pub fn register_scan(
         max_frozen_offset: Some(frozen_max),
         error_mm,
         scan_cleanup,
+        training_sample: None,
     };
 
     let staging = staging_dir(dest)?;
-    let write = || -> anyhow::Result<()> {
+    let mut training_sample = None;
+    let mut write = || -> anyhow::Result<()> {
         let back = |m: &TriMesh| m.map_positions(|p| p * options.input_scale);
         let enc = PlyEncoding::BinaryLittleEndian;
         write_ply(
@@ -392,7 +398,13 @@ pub fn register_scan(
         write_loss_log(&staging, &result)?;
         write_renders(&staging.join("renders.png"), &template, &result.registered)?;
         if let Some(layout) = &dense_layout {
-            write_offset_map(&staging, &template, &result.registered, layout, options)?;
+            training_sample = Some(write_offset_map(
+                &staging,
+                &template,
+                &result.registered,
+                layout,
+                options,
+            )?);
         }
         let toml = toml::to_string(options).context("serialising the options")?;
         hc_geom::io::write_atomic(staging.join("registration.toml"), toml.as_bytes())?;
@@ -412,7 +424,10 @@ pub fn register_scan(
     }
     std::fs::rename(&staging, dest)
         .with_context(|| format!("moving {} into place", dest.display()))?;
-    Ok(report)
+    Ok(ScanReport {
+        training_sample,
+        ..report
+    })
 }
 
 /// A scan file as a mesh (its faces kept for point-to-surface) or, when it has no faces,
@@ -562,14 +577,15 @@ fn stage_masks(
 
 /// The offset map (registered − template, FLAME metres) through the dense `layout`: `.npy`,
 /// the official 16-bit PNG (working units, ±20), its coverage, the `[6, S, S]` training
-/// sample (working units, as the released registrations store them) and a preview.
+/// sample (working units, as the released registrations store them; returned) and a
+/// preview.
 fn write_offset_map(
     dir: &Path,
     template: &TriMesh,
     registered: &TriMesh,
     layout: &UvLayout,
     options: &RegisterOptions,
-) -> anyhow::Result<()> {
+) -> anyhow::Result<UvMap> {
     let r = options.map_resolution;
     let baked = bake_offset_map(
         template,
@@ -597,7 +613,7 @@ fn write_offset_map(
         dir.join("offset_map_preview.png"),
         &preview_map(&baked.map)?,
     )?;
-    Ok(())
+    Ok(sample)
 }
 
 /// Front and side renders of the template (top row) and the registration (bottom row).

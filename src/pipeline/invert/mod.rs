@@ -18,7 +18,7 @@ use hc_gan::train::run::normalization_path;
 use hc_invert::{LatentSpace, MapLoss, PointTerm, ProjectConfig, Schedule};
 use serde::Serialize;
 
-pub use outputs::{mean_map, mse, write_render};
+pub use outputs::{dataset_mean, mean_map, mse, write_render};
 
 use super::OptionOutOfRange;
 use super::output::NewOutput;

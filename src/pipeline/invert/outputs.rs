@@ -166,6 +166,17 @@ pub(super) fn write_map_history(path: &Path, fits: &[(&str, &Projection)]) -> an
     )
 }
 
+/// The per-texel mean map `[C·R·R]` of `ds` (raw units).
+pub fn dataset_mean(ds: &MapDataset) -> anyhow::Result<Vec<f64>> {
+    let hw = ds.resolution * ds.resolution;
+    let n = ds.maps.len() as f64;
+    let mut m: Vec<f64> = (0..ds.channels * hw)
+        .map(|i| ds.maps.iter().map(|x| x[i]).sum::<f64>() / n)
+        .collect();
+    ds.normalization.denormalize(&mut m, hw)?;
+    Ok(m)
+}
+
 /// The dataset's mean map `[C·R·R]` (raw units) and where it came from: the per-texel mean
 /// of the maps in `data`, or the per-channel means of the run's normalisation.
 pub fn mean_map(
@@ -186,12 +197,10 @@ pub fn mean_map(
                     r2 = ds.resolution
                 );
             }
-            let n = ds.maps.len() as f64;
-            let mut m: Vec<f64> = (0..c * hw)
-                .map(|i| ds.maps.iter().map(|x| x[i]).sum::<f64>() / n)
-                .collect();
-            ds.normalization.denormalize(&mut m, hw)?;
-            Ok((m, format!("per-texel mean of {}", dir.display())))
+            Ok((
+                dataset_mean(&ds)?,
+                format!("per-texel mean of {}", dir.display()),
+            ))
         }
         None => {
             let mut m = vec![0.0; c * hw];
