@@ -190,3 +190,61 @@ pub fn animate(
         files,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn out_of_range_options_name_their_field() {
+        let base = AnimateOptions {
+            source: AnimateSource::Run {
+                run: PathBuf::from("run"),
+                index: 0,
+                truncation: 1.0,
+            },
+            expressions: Expressions::Generated {
+                frames: 4,
+                amplitude: 2.0,
+            },
+            seed: 0,
+            random_identity: false,
+            params: None,
+            derivation: Derivation::Subdivision,
+            gif: false,
+            out: PathBuf::from("out"),
+            detail: DetailOptions::default(),
+        };
+        let field = |o: &AnimateOptions| o.validate().err().map(|e| e.option);
+        assert_eq!(field(&base), None);
+        let with = |source, expressions| AnimateOptions {
+            source,
+            expressions,
+            ..base.clone()
+        };
+        let run = |index, truncation| AnimateSource::Run {
+            run: PathBuf::from("run"),
+            index,
+            truncation,
+        };
+        let generated = |frames, amplitude| Expressions::Generated { frames, amplitude };
+        assert_eq!(field(&with(run(0, 1.0), generated(0, 2.0))), Some("frames"));
+        assert_eq!(
+            field(&with(run(0, 1.0), generated(4, f64::INFINITY))),
+            Some("amplitude")
+        );
+        assert_eq!(
+            field(&with(run(0, f64::NAN), generated(4, 2.0))),
+            Some("truncation")
+        );
+        // The run would generate every sample up to the index.
+        assert_eq!(
+            field(&with(run(MAX_INDEX + 1, 1.0), generated(4, 2.0))),
+            Some("index")
+        );
+        assert_eq!(field(&with(run(MAX_INDEX, 1.0), generated(4, 2.0))), None);
+        // A sequence file has no frame count to check.
+        let file = Expressions::File(PathBuf::from("e.npy"));
+        assert_eq!(field(&with(AnimateSource::Map("m.npy".into()), file)), None);
+    }
+}

@@ -273,3 +273,97 @@ impl Interpolation<'_> {
         Ok(out)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pipeline::progress::Recorded;
+    use crate::pipeline::sample::{PreviewOptions, TemplateSpec};
+    use hc_geom::uv::{WORKING_UNITS, write_map};
+    use hc_optim::head::HeadModelSpec;
+
+    /// Map files on the coarse procedural head, one subdivision level, no previews.
+    fn options(maps: Vec<PathBuf>, out: PathBuf) -> SampleOptions {
+        SampleOptions {
+            source: SampleSource::Maps(maps),
+            random_identity: false,
+            params: None,
+            seed: 0,
+            nearest: None,
+            out,
+            detail: DetailOptions {
+                template: TemplateSpec {
+                    model: HeadModelSpec::Procedural { coarse: true },
+                    ..TemplateSpec::default()
+                },
+                levels: Some(1),
+                preview: PreviewOptions { views: 0, size: 64 },
+                ..DetailOptions::default()
+            },
+        }
+    }
+
+    #[test]
+    fn map_files_become_heads_reported_through_the_sink() {
+        let tmp = tempfile::tempdir().unwrap();
+        let map = tmp.path().join("zero.npy");
+        write_map(&map, &UvMap::zeros(3, 8, 8).unwrap(), WORKING_UNITS).unwrap();
+        let out = tmp.path().join("heads");
+        let device = hc_geom::backend::device(hc_geom::backend::BackendKind::Cpu).unwrap();
+        let sink = Recorded::default();
+        let summary = sample(
+            &options(vec![map.clone(), map], out.clone()),
+            &device,
+            &sink,
+        )
+        .unwrap();
+        assert_eq!(summary.heads.len(), 2);
+        assert!(summary.interpolations.is_empty());
+        for (i, h) in summary.heads.iter().enumerate() {
+            assert_eq!(h.dir, out.join(format!("sample-{i:05}")));
+            assert!(h.dir.join("head.ply").is_file());
+            // A zero map leaves the dense template where it is: no seam jump.
+            assert!(
+                h.seam_jump_after_mm.abs() < 1e-6,
+                "{}",
+                h.seam_jump_after_mm
+            );
+        }
+        assert!(out.join("summary.json").is_file());
+        assert_eq!(
+            sink.events(),
+            [
+                "start 0 sample 2",
+                "advance 0 1 heads",
+                "advance 0 2 heads",
+                "finish 0"
+            ]
+        );
+    }
+
+    #[test]
+    fn out_of_range_options_name_their_field() {
+        let tmp = tempfile::tempdir().unwrap();
+        let base = options(vec![], tmp.path().join("out"));
+        let run = |count, truncation: f64, interpolate| SampleOptions {
+            source: SampleSource::Run {
+                run: tmp.path().join("run"),
+                count,
+                truncation,
+                interpolate,
+            },
+            ..base.clone()
+        };
+        let field = |o: &SampleOptions| o.validate().err().map(|e| e.option);
+        assert_eq!(field(&run(0, 1.0, 0)), Some("count"));
+        assert_eq!(field(&run(1, 1.0, 3)), Some("count"));
+        assert_eq!(field(&run(2, f64::NAN, 0)), Some("truncation"));
+        assert_eq!(field(&run(2, 0.7, 3)), None);
+        let mut big = base.clone();
+        big.detail.preview.size = 5000;
+        assert_eq!(field(&big), Some("size"));
+        let mut levels = base;
+        levels.detail.levels = Some(4);
+        assert_eq!(field(&levels), Some("levels"));
+    }
+}
