@@ -1,5 +1,5 @@
 """Check that maturin's build of hc-py resolves every shared dependency with the features
-`cargo test --workspace --features wgpu` (CI's test build) gives it, so the Python build reuses the test build's artefacts
+`cargo test --workspace` gives it, so the Python build reuses the test build's artefacts
 (a difference in one crate's features changes its hash and rebuilds it and everything
 above it, burn included). Exits 1 and lists the differences; fix them with the feature
 pins at the end of crates/hc-py/Cargo.toml.
@@ -27,9 +27,8 @@ def features(*args):
 
 
 def main():
-    # Both as CI builds them: with the GPU backend (`--features wgpu`).
-    workspace = features("--workspace", "--features", "wgpu", "-e", "normal,build,dev")
-    python = features("-p", "hc-py", "--features", "wgpu", "-e", "normal,build")
+    workspace = features("--workspace", "-e", "normal,build,dev")
+    python = features("-p", "hc-py", "-e", "normal,build")
     bad = [
         f"{p}: cargo test --workspace {sorted(workspace[p])}, hc-py {sorted(f)}"
         for p, f in sorted(python.items())
