@@ -4,6 +4,9 @@
 //! searches, normals, pruned Chamfer + edge + Laplacian, backward, the Adam update.
 //! `register_stage2_step` is the same for stage 2 (offsets along fixed normals);
 //! `register_stage1_step_warm` is stage 1 with warm-started nearest-neighbour searches.
+//! `register_short_two_stage` is one whole registration end to end on a small head (the
+//! procedural head's 1,094-vertex version subdivided once against a 20K-point scan, 30 + 30
+//! iterations): fitter set-up, both stages and the final offsets.
 //!
 //! `cargo bench --bench registration`. Compare with the PyTorch + cKDTree reference
 //! `registration_bench.py --variant ckdtree --subdiv 90` (81,002 vertices) run right after it
@@ -15,7 +18,8 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use glam::Vec3;
 use hc_geom::TriMesh;
 use hc_geom::sampling::sample_surface;
-use hc_optim::register::{Registration, RegistrationConfig, Scan};
+use hc_optim::head::procedural::{ProceduralConfig, ProceduralHead};
+use hc_optim::register::{Registration, RegistrationConfig, Scan, StageConfig};
 
 fn template() -> (TriMesh, &'static str) {
     let flame = hc_geom::testdata::flame_dir(env!("CARGO_MANIFEST_DIR"))
@@ -32,9 +36,9 @@ fn template() -> (TriMesh, &'static str) {
     }
 }
 
-/// 100K points on the template pushed out by up to ~10 mm on its upper half ("hair").
-fn scan(template: &TriMesh) -> Scan {
-    let samples = sample_surface(template, 100_000, 7).unwrap();
+/// `n` points on the template pushed out by up to ~10 mm on its upper 0.1 m ("hair").
+fn scan(template: &TriMesh, n: usize) -> Scan {
+    let samples = sample_surface(template, n, 7).unwrap();
     let top = template
         .positions()
         .iter()
@@ -50,7 +54,7 @@ fn scan(template: &TriMesh) -> Scan {
 
 fn bench_registration(c: &mut Criterion) {
     let (template, source) = template();
-    let scan = scan(&template);
+    let scan = scan(&template, 100_000);
     eprintln!(
         "register_stage*_step: {source}, {} vertices, 100K scan points",
         template.num_vertices()
@@ -79,5 +83,42 @@ fn bench_registration(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_registration);
+fn bench_short_registration(c: &mut Criterion) {
+    let coarse = ProceduralHead::build(ProceduralConfig::coarse())
+        .unwrap()
+        .template
+        .mesh;
+    let template = hc_geom::subdiv::butterfly_uniform(&coarse, 1).unwrap().mesh;
+    let scan = scan(&template, 20_000);
+    eprintln!(
+        "register_short_two_stage: procedural-coarse level 1, {} vertices, 20K scan points, \
+         30 + 30 iterations",
+        template.num_vertices()
+    );
+    let free = vec![true; template.num_vertices()];
+    let device = hc_geom::backend::cpu_autodiff();
+    let config = RegistrationConfig {
+        stage1: StageConfig {
+            iterations: 30,
+            ..StageConfig::paper_stage1()
+        },
+        stage2: StageConfig {
+            iterations: 30,
+            ..StageConfig::paper_stage2()
+        },
+        ..RegistrationConfig::default()
+    };
+    let mut group = c.benchmark_group("registration");
+    group.sample_size(10);
+    group.bench_function("register_short_two_stage", |b| {
+        b.iter(|| {
+            let registration =
+                Registration::new(&template, &scan, &free, &free, &config, &device).unwrap();
+            black_box(registration.run(|_, _| {}).unwrap().offsets)
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench_registration, bench_short_registration);
 criterion_main!(benches);

@@ -4,7 +4,9 @@ use std::path::PathBuf;
 
 use anyhow::bail;
 use clap::{Args, ValueEnum};
-use hc_optim::register::{DataTerm, NormalOffsets, RegistrationConfig, Stages};
+use hc_optim::register::{
+    Convergence, DataTerm, NormalOffsets, RegistrationConfig, StageRun, Stages,
+};
 
 use super::Report;
 use super::progress::Bars;
@@ -50,6 +52,20 @@ pub struct RegisterArgs {
     /// Stage-2 iterations (paper: 1000).
     #[arg(long)]
     pub stage2_iterations: Option<usize>,
+    /// `fixed`: every stage runs all its iterations (the paper). `converged`: a stage stops
+    /// early once its loss and offsets settle (each stage's default rule, or the config's).
+    #[arg(long, value_enum)]
+    pub schedule: Option<ScheduleArg>,
+    /// Iterations between the convergence checks of both stages (with --schedule converged).
+    #[arg(long, requires = "schedule")]
+    pub converge_window: Option<usize>,
+    /// Relative loss change over a window below which a stage may stop (both stages).
+    #[arg(long, requires = "schedule")]
+    pub converge_rel_tol: Option<f64>,
+    /// Largest per-vertex offset change over a window below which a stage may stop
+    /// (working units, 120 per metre; both stages).
+    #[arg(long, requires = "schedule")]
+    pub converge_offset_tol: Option<f64>,
     /// Named vertex regions of the coarse head (JSON, e.g. flame_regions.json); without
     /// it every vertex moves in both stages.
     #[arg(long)]
@@ -99,6 +115,12 @@ pub enum StagesArg {
     WeakStage1,
 }
 
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ScheduleArg {
+    Fixed,
+    Converged,
+}
+
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum DataTermArg {
     Chamfer,
@@ -145,6 +167,7 @@ impl RegisterArgs {
         if let Some(n) = self.stage2_iterations {
             r.stage2.iterations = n;
         }
+        self.apply_schedule(r)?;
         if let Some(s) = self.input_scale {
             if !(s.is_finite() && s > 0.0) {
                 bail!("--input-scale must be positive, got {s}");
@@ -195,6 +218,80 @@ impl RegisterArgs {
     }
 }
 
+impl RegisterArgs {
+    /// `--schedule` and the `--converge-*` tolerances on both stages' rules.
+    fn apply_schedule(&self, r: &mut RegistrationConfig) -> anyhow::Result<()> {
+        let tolerances = [
+            ("--converge-window", self.converge_window.is_some()),
+            ("--converge-rel-tol", self.converge_rel_tol.is_some()),
+            ("--converge-offset-tol", self.converge_offset_tol.is_some()),
+        ];
+        match self.schedule {
+            None => return Ok(()),
+            Some(ScheduleArg::Fixed) => {
+                if let Some((flag, _)) = tolerances.iter().find(|(_, given)| *given) {
+                    bail!("{flag} needs --schedule converged, not fixed");
+                }
+                r.stage1.convergence = None;
+                r.stage2.convergence = None;
+                return Ok(());
+            }
+            Some(ScheduleArg::Converged) => {}
+        }
+        if let Some(w) = self.converge_window
+            && w == 0
+        {
+            bail!("--converge-window must be at least 1, got 0");
+        }
+        for (flag, v) in [
+            ("--converge-rel-tol", self.converge_rel_tol),
+            ("--converge-offset-tol", self.converge_offset_tol),
+        ] {
+            if let Some(v) = v
+                && !(v.is_finite() && v >= 0.0)
+            {
+                bail!("{flag} must be finite and non-negative, got {v}");
+            }
+        }
+        for (stage, default) in [
+            (&mut r.stage1, Convergence::stage1()),
+            (&mut r.stage2, Convergence::stage2()),
+        ] {
+            let rule = stage.convergence.get_or_insert(default);
+            if let Some(w) = self.converge_window {
+                rule.window = w;
+            }
+            if let Some(t) = self.converge_rel_tol {
+                rule.rel_tol = t;
+            }
+            if let Some(t) = self.converge_offset_tol {
+                rule.offset_tol = t;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// `stage 1: 1000 iterations, 812.4 ms/it; stage 2: 230 of 1000 iterations (converged),
+/// 790.2 ms/it`, or `None` for a scan without stage records (failed, or skipped from an
+/// older run).
+fn throughput_line(stage1: Option<StageRun>, stage2: Option<StageRun>) -> Option<String> {
+    let one = |name: &str, r: StageRun| {
+        let count = if r.iterations == r.budget {
+            format!("{} iterations", r.iterations)
+        } else {
+            format!("{} of {} iterations", r.iterations, r.budget)
+        };
+        let why = if r.converged { " (converged)" } else { "" };
+        format!("{name}: {count}{why}, {:.1} ms/it", r.ms_per_iteration)
+    };
+    let parts: Vec<String> = [("stage 1", stage1), ("stage 2", stage2)]
+        .into_iter()
+        .filter_map(|(name, r)| r.map(|r| one(name, r)))
+        .collect();
+    (!parts.is_empty()).then(|| parts.join("; "))
+}
+
 impl Report for DatasetSummary {
     fn text(&self) -> String {
         let mut t = String::from(
@@ -217,6 +314,9 @@ impl Report for DatasetSummary {
                 mm(e.and_then(|e| e.stage1)),
                 mm(e.and_then(|e| e.stage2)),
             );
+            if let Some(line) = throughput_line(s.stage1_run, s.stage2_run) {
+                t += &format!("  {line}\n");
+            }
         }
         t += &format!(
             "{} ok, {} skipped, {} failed; outputs in {}",
@@ -225,6 +325,13 @@ impl Report for DatasetSummary {
             self.count("failed"),
             self.out.display()
         );
+        if let Some(rate) = self.scans_per_hour {
+            t += &format!(
+                "\n{rate:.1} scans per hour ({} registered in {:.1} s)",
+                self.count("ok"),
+                self.seconds
+            );
+        }
         t
     }
 }

@@ -30,7 +30,9 @@ use hc_geom::uv::{
     read_layout_obj, subdivide_with_parents, to_training_sample, transfer_layout,
     vertex_mask_from_uv_mask, write_map,
 };
-use hc_optim::register::{LossRecord, Registration, RegistrationConfig, Scan, Stage};
+use hc_optim::register::{
+    LossRecord, Registration, RegistrationConfig, Scan, Stage, StageRun, WindowCheck,
+};
 use serde::{Deserialize, Serialize};
 
 use super::dataset::{ScanEntry, Shard, discover_scans};
@@ -229,6 +231,18 @@ pub struct ScanReport {
     pub stage1_final: Option<LossRecord>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub stage2_final: Option<LossRecord>,
+    /// Stage 1's iterations run (fewer than its budget when its convergence rule stopped
+    /// it) and mean time per iteration.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub stage1_run: Option<StageRun>,
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub stage2_run: Option<StageRun>,
+    /// Stage 1's convergence-rule window checks: the loss and offset change at every
+    /// check (absent on the fixed schedule).
+    #[serde(skip_serializing_if = "Vec::is_empty", default)]
+    pub stage1_checks: Vec<WindowCheck>,
+    #[serde(skip_serializing_if = "Vec::is_empty", default)]
+    pub stage2_checks: Vec<WindowCheck>,
     /// Faces whose normal points against the template's (spikes fold faces over).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub flipped_face_fraction: Option<f64>,
@@ -366,6 +380,10 @@ pub fn register_scan(
             .stage2
             .as_ref()
             .and_then(|r| r.history.last().copied()),
+        stage1_run: result.stage1.as_ref().map(|r| r.run),
+        stage2_run: result.stage2.as_ref().map(|r| r.run),
+        stage1_checks: result.stage1.as_ref().map_or(vec![], |r| r.checks.clone()),
+        stage2_checks: result.stage2.as_ref().map_or(vec![], |r| r.checks.clone()),
         flipped_face_fraction: Some(flipped_fraction(&template, &result.registered)),
         max_frozen_offset: Some(frozen_max),
         error_mm,
@@ -665,12 +683,24 @@ pub struct DatasetSummary {
     pub out: PathBuf,
     pub shard: String,
     pub scans: Vec<ScanReport>,
+    /// Wall time of the run, seconds (discovery, every scan, the summary's preparation).
+    #[serde(default)]
+    pub seconds: f64,
+    /// Scans registered (`ok`) per hour of [`Self::seconds`]; absent when the run
+    /// registered none.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub scans_per_hour: Option<f64>,
 }
 
 impl DatasetSummary {
     pub fn count(&self, status: &str) -> usize {
         self.scans.iter().filter(|s| s.status == status).count()
     }
+}
+
+/// `registered` scans in `seconds`, per hour; `None` without any, or without time.
+pub fn scans_per_hour(registered: usize, seconds: f64) -> Option<f64> {
+    (registered > 0 && seconds > 0.0).then(|| registered as f64 * 3600.0 / seconds)
 }
 
 /// Why a scan's output folder that holds no `result.json` is not replaced.
@@ -773,6 +803,7 @@ pub fn register_dataset(
     device: &burn::tensor::Device,
     progress: &dyn ProgressSink,
 ) -> anyhow::Result<DatasetSummary> {
+    let run_start = Instant::now();
     options.validate()?;
     let entries = shard.select(&discover_scans(data)?);
     let dest = |e: &ScanEntry| out.join(&e.subject).join(&e.expression);
@@ -851,11 +882,15 @@ pub fn register_dataset(
     }
     progress.advance(0, entries.len() as u64, "");
     progress.finish(0);
+    let seconds = run_start.elapsed().as_secs_f64();
+    let registered = reports.iter().filter(|r| r.status == "ok").count();
     let summary = DatasetSummary {
         data: data.to_path_buf(),
         out: out.to_path_buf(),
         shard: format!("{}/{}", shard.index, shard.count),
         scans: reports,
+        seconds,
+        scans_per_hour: scans_per_hour(registered, seconds),
     };
     let name = if shard.count == 1 {
         "summary.json".to_string()

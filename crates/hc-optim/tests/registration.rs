@@ -7,9 +7,11 @@ use glam::Vec3;
 use hc_geom::TriMesh;
 use hc_geom::mesh::per_vertex_normals;
 use hc_geom::mesh::primitives::icosphere;
+use hc_geom::metrics::{ReferenceSurface, two_way_error};
 use hc_geom::spatial::MeshIndex;
 use hc_optim::register::{
-    DataTerm, NormalOffsets, Registration, RegistrationConfig, Scan, StageConfig, Stages,
+    Convergence, DataTerm, NormalOffsets, Registration, RegistrationConfig, Scan, StageConfig,
+    Stages,
 };
 
 const RADIUS: f32 = 0.1;
@@ -285,6 +287,79 @@ fn warm_started_searches_give_the_cold_iterations_exactly() {
             warm.offsets().unwrap(),
             cold.offsets().unwrap(),
             "iteration {i}"
+        );
+    }
+}
+
+/// A convergence rule against the fixed schedule on the same budget (400 + 200
+/// iterations), on a 2,562-vertex sphere: it stops earlier, and its final mean distances
+/// both ways (registration → truth, truth → registration) stay within 0.1 mm of the fixed
+/// schedule's (which end near 0.2 mm; the cap bulge alone averages 2.5 mm over the sphere).
+#[test]
+fn the_converged_schedule_stops_earlier_at_the_fixed_schedules_error() {
+    let t = icosphere(4)
+        .map_positions(|p| p.normalize() * RADIUS)
+        .unwrap();
+    let gt = ReferenceSurface::new(truth(6)).unwrap();
+    let scan = Scan::from_mesh(truth(5)).unwrap();
+    let all = vec![true; t.num_vertices()];
+    let device = hc_geom::backend::cpu_autodiff();
+    let mut fixed = config(Stages::Both, DataTerm::Chamfer, NormalOffsets::Scalar);
+    fixed.stage1.iterations = 400;
+    fixed.stage2.iterations = 200;
+    // Looser than the defaults, which are set for the paper's 1000-iteration stages.
+    let rule = Convergence {
+        window: 50,
+        rel_tol: 0.05,
+        offset_tol: 0.1,
+        min_iterations: 50,
+    };
+    let mut converged = fixed.clone();
+    converged.stage1.convergence = Some(rule.clone());
+    converged.stage2.convergence = Some(rule);
+    let mut runs = Vec::new();
+    for cfg in [&fixed, &converged] {
+        let r = Registration::new(&t, &scan, &all, &all, cfg, &device)
+            .unwrap()
+            .run(|_, _| {})
+            .unwrap();
+        let e = two_way_error(&r.registered, &gt).unwrap().scaled(1000.0);
+        let (s1, s2) = (r.stage1.unwrap(), r.stage2.unwrap());
+        eprintln!(
+            "stage 1 {} its ({:.1} ms/it), stage 2 {} its: {:.4} / {:.4} mm; checks {:?}",
+            s1.run.iterations,
+            s1.run.ms_per_iteration,
+            s2.run.iterations,
+            e.accuracy.mean,
+            e.completeness.mean,
+            s1.checks
+                .iter()
+                .chain(&s2.checks)
+                .map(|c| (c.iteration, c.rel_change, c.max_offset_change))
+                .collect::<Vec<_>>()
+        );
+        assert_eq!(s1.run.iterations, s1.history.len());
+        assert_eq!(s2.run.iterations, s2.history.len());
+        runs.push((s1.run, s2.run, e));
+    }
+    let (f1, f2, fe) = &runs[0];
+    let (c1, c2, ce) = &runs[1];
+    assert!(!f1.converged && !f2.converged);
+    assert_eq!((f1.iterations, f2.iterations), (400, 200));
+    assert!(c1.converged && c1.iterations < 400, "{c1:?}");
+    assert!(c2.iterations <= 200, "{c2:?}");
+    let tolerance = 0.1;
+    for (name, fixed, conv) in [
+        ("registration → truth", fe.accuracy.mean, ce.accuracy.mean),
+        (
+            "truth → registration",
+            fe.completeness.mean,
+            ce.completeness.mean,
+        ),
+    ] {
+        assert!(
+            conv < fixed + tolerance,
+            "{name}: converged {conv:.4} mm vs fixed {fixed:.4} mm"
         );
     }
 }

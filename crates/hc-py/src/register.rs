@@ -8,8 +8,8 @@
 
 use glam::Vec3;
 use hc_optim::register::{
-    DataTerm, LossRecord, NormalOffsets, Registration, RegistrationConfig, Scan, StageConfig,
-    Stages,
+    Convergence, DataTerm, LossRecord, NormalOffsets, Registration, RegistrationConfig, Scan,
+    StageConfig, Stages,
 };
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -49,6 +49,8 @@ pub struct PyStageConfig {
     /// Seed of the initial parameters.
     #[pyo3(get, set)]
     seed: u64,
+    /// The Rust config's convergence rule, carried unchanged (not exposed to Python).
+    convergence: Option<Convergence>,
 }
 
 impl From<StageConfig> for PyStageConfig {
@@ -63,6 +65,7 @@ impl From<StageConfig> for PyStageConfig {
             max_normal_deviation: s.max_normal_deviation,
             init_std: s.init_std,
             seed: s.seed,
+            convergence: s.convergence,
         }
     }
 }
@@ -79,6 +82,7 @@ impl PyStageConfig {
             max_normal_deviation: self.max_normal_deviation,
             init_std: self.init_std,
             seed: self.seed,
+            convergence: self.convergence.clone(),
         }
     }
 }

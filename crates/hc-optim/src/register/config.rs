@@ -3,6 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::convergence::Convergence;
 use crate::error::{OptimError, Result};
 
 /// The most Adam iterations a stage may run (the paper runs 1000): a bound on the work a
@@ -33,6 +34,10 @@ pub struct StageConfig {
     pub init_std: f64,
     /// Seed of the initial parameters.
     pub seed: u64,
+    /// Stop before `iterations` once the stage has converged by this rule. Absent (the
+    /// paper's fixed schedule): run all `iterations`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub convergence: Option<Convergence>,
 }
 
 impl StageConfig {
@@ -48,6 +53,7 @@ impl StageConfig {
             max_normal_deviation: 1.0,
             init_std: 1e-4,
             seed: 0,
+            convergence: None,
         }
     }
 
@@ -63,13 +69,15 @@ impl StageConfig {
             max_normal_deviation: 1.0,
             init_std: 1e-4,
             seed: 1,
+            convergence: None,
         }
     }
 }
 
 impl StageConfig {
     /// Finite positive learning rate, finite non-negative weights, thresholds and initial
-    /// spread: anything else makes every step NaN or prunes nothing meaningfully.
+    /// spread: anything else makes every step NaN or prunes nothing meaningfully; and a
+    /// valid [`Convergence`] rule when there is one.
     pub fn validate(&self) -> Result<()> {
         if self.iterations > MAX_ITERATIONS {
             return Err(OptimError::InvalidArgument(format!(
@@ -97,6 +105,9 @@ impl StageConfig {
                     "{name} must be finite and non-negative, got {v}"
                 )));
             }
+        }
+        if let Some(rule) = &self.convergence {
+            rule.validate()?;
         }
         Ok(())
     }

@@ -3,12 +3,16 @@
 //! term plus HeadCraft's edge and Laplacian regularisers.
 
 mod config;
+mod convergence;
 mod data_term;
 mod scan;
 mod stage;
+mod throughput;
 mod two_stage;
 
 pub use config::{DataTerm, NormalOffsets, RegistrationConfig, StageConfig, Stages};
+pub use convergence::{Convergence, ConvergenceMonitor, WindowCheck};
 pub use scan::Scan;
 pub use stage::{LossRecord, StageFitter};
+pub use throughput::StageRun;
 pub use two_stage::{Registration, RegistrationResult, Stage, StageResult};

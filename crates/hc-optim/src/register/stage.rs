@@ -20,6 +20,7 @@ use hc_geom::tensor::{floats_to_tensor, points_to_tensor, tensor_to_f64, tensor_
 use serde::{Deserialize, Serialize};
 
 use super::config::{NormalOffsets, StageConfig};
+use super::convergence::{ConvergenceMonitor, WindowCheck};
 use super::data_term::DataTarget;
 
 /// The weighted terms of one iteration (working units).
@@ -45,8 +46,9 @@ pub(crate) enum Parametrisation {
     },
 }
 
-/// An Adam stage in progress: call [`StageFitter::step`] `config.iterations` times (or
-/// fewer), then read [`StageFitter::offsets`].
+/// An Adam stage in progress: call [`StageFitter::step`] until [`StageFitter::finished`]
+/// (`config.iterations` times, or fewer once its convergence rule fires), then read
+/// [`StageFitter::offsets`].
 pub struct StageFitter<'a> {
     config: StageConfig,
     target: &'a DataTarget,
@@ -65,6 +67,9 @@ pub struct StageFitter<'a> {
     /// The previous iteration's Chamfer correspondences (warm start of the searches).
     warm: Correspondences,
     warm_start: bool,
+    /// The stage's convergence rule at work, if it has one.
+    monitor: Option<ConvergenceMonitor>,
+    converged: bool,
 }
 
 impl<'a> StageFitter<'a> {
@@ -114,6 +119,12 @@ impl<'a> StageFitter<'a> {
             .with_beta_2(0.999)
             .with_epsilon(1e-8)
             .build();
+        let monitor = config
+            .convergence
+            .as_ref()
+            .map(ConvergenceMonitor::new)
+            .transpose()
+            .map_err(|e| GeomError::InvalidArgument(e.to_string()))?;
         Ok(StageFitter {
             config: config.clone(),
             target,
@@ -130,6 +141,8 @@ impl<'a> StageFitter<'a> {
             scale,
             warm: (None, None),
             warm_start: false,
+            monitor,
+            converged: false,
         })
     }
 
@@ -165,6 +178,21 @@ impl<'a> StageFitter<'a> {
     /// The configured number of iterations.
     pub fn iterations(&self) -> usize {
         self.config.iterations
+    }
+
+    /// Whether the stage's convergence rule has fired (never without a rule).
+    pub fn converged(&self) -> bool {
+        self.converged
+    }
+
+    /// Whether the stage is over: all its iterations run, or converged.
+    pub fn finished(&self) -> bool {
+        self.converged || self.iteration >= self.config.iterations
+    }
+
+    /// The convergence rule's checks so far (empty without a rule).
+    pub fn checks(&self) -> &[WindowCheck] {
+        self.monitor.as_ref().map_or(&[], |m| m.checks())
     }
 
     /// One Adam iteration: search (outside the graph), loss, backward, update. Errors on a
@@ -213,6 +241,11 @@ impl<'a> StageFitter<'a> {
                 "the registration loss became non-finite at iteration {} ({record:?})",
                 self.iteration
             )));
+        }
+        // `points` is the moving template before this update; the template is fixed during
+        // the stage, so its changes are the offsets' changes.
+        if let Some(monitor) = &mut self.monitor {
+            self.converged |= monitor.observe(self.iteration, record.total, &points);
         }
         let [d, e, l] = terms;
         let grads = (d + e + l).backward();

@@ -3,6 +3,8 @@
 //! stage-2 region. Inputs and outputs in FLAME metres; the stages run in working units
 //! ([`RegistrationConfig::working_scale`]) so the paper's weights apply as published.
 
+use std::time::Instant;
+
 use burn::tensor::Device;
 use glam::Vec3;
 use hc_geom::diff::{FaceIndices, UniformLaplacian};
@@ -11,9 +13,11 @@ use hc_geom::{GeomError, TriMesh};
 use serde::{Deserialize, Serialize};
 
 use super::config::{NormalOffsets, RegistrationConfig};
+use super::convergence::WindowCheck;
 use super::data_term::DataTarget;
 use super::scan::Scan;
 use super::stage::{LossRecord, Parametrisation, StageFitter, scaled_tensor};
+use super::throughput::StageRun;
 
 /// Which stage a progress report or a result belongs to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -27,8 +31,12 @@ pub enum Stage {
 pub struct StageResult {
     /// `[V]` total offsets after the stage (input units).
     pub offsets: Vec<Vec3>,
-    /// One record per iteration.
+    /// One record per iteration run.
     pub history: Vec<LossRecord>,
+    /// Iterations run, whether the convergence rule stopped the stage, and the time taken.
+    pub run: StageRun,
+    /// The convergence rule's window checks (empty on the fixed schedule).
+    pub checks: Vec<WindowCheck>,
 }
 
 /// A finished registration.
@@ -170,7 +178,8 @@ impl Registration {
         )
     }
 
-    /// Run the configured stages; `progress(stage, record)` after every iteration.
+    /// Run the configured stages, each for its iterations or until its convergence rule
+    /// fires; `progress(stage, record)` after every iteration.
     pub fn run(
         &self,
         mut progress: impl FnMut(Stage, &LossRecord),
@@ -183,14 +192,23 @@ impl Registration {
                          progress: &mut dyn FnMut(Stage, &LossRecord)|
          -> Result<StageResult, GeomError> {
             let mut history = Vec::with_capacity(fitter.iterations());
-            while fitter.iteration() < fitter.iterations() {
+            let start = Instant::now();
+            while !fitter.finished() {
                 let record = fitter.step()?;
                 progress(stage, &record);
                 history.push(record);
             }
+            let run = StageRun::new(
+                history.len(),
+                fitter.iterations(),
+                fitter.converged(),
+                start.elapsed(),
+            );
             Ok(StageResult {
                 offsets: fitter.offsets()?,
                 history,
+                run,
+                checks: fitter.checks().to_vec(),
             })
         };
         let stage1 = if one {
