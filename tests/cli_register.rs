@@ -140,6 +140,17 @@ fn registers_a_dataset_a_bad_scan_fails_alone_and_resume_skips_finished_scans() 
         assert_eq!(c["input_faces"], c["output_faces"], "{c}");
         assert_eq!(scan["max_frozen_offset"].as_f64().unwrap(), 0.0);
         assert!(scan["flipped_face_fraction"].as_f64().unwrap() < 1e-3);
+        // The fixed schedule runs every iteration and records its pace.
+        for (stage, budget) in [("stage1_run", 80), ("stage2_run", 40)] {
+            let r = &scan[stage];
+            assert_eq!(r["iterations"], budget, "{id}: {r}");
+            assert_eq!(r["converged"], false, "{id}: {r}");
+            assert!(r["ms_per_iteration"].as_f64().unwrap() > 0.0, "{id}: {r}");
+        }
+        assert!(
+            scan.get("stage1_checks").is_none(),
+            "{id}: no rule, no checks"
+        );
         for file in headcraft::pipeline::register::SCAN_OUTPUTS {
             assert!(out.join(&id).join(file).is_file(), "{id}: missing {file}");
         }
@@ -149,6 +160,12 @@ fn registers_a_dataset_a_bad_scan_fails_alone_and_resume_skips_finished_scans() 
         .filter(|p| p.to_string_lossy().contains(".partial"))
         .collect();
     assert!(leftovers.is_empty(), "{leftovers:?}");
+    assert!(s["scans_per_hour"].as_f64().unwrap() > 0.0, "{s}");
+    let printed = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        printed.contains("stage 1: 80 iterations") && printed.contains("scans per hour"),
+        "{printed}"
+    );
 
     // Without --resume a finished output folder is refused; with it, finished scans are
     // skipped and the bad one is tried again.
@@ -440,5 +457,48 @@ fn messy_scans_are_cleaned_before_registration() {
             scan["message"].as_str().unwrap().contains("scan.ply"),
             "{scan}"
         );
+    }
+}
+
+/// The schedule flags: tolerances need `--schedule converged` and are range-checked,
+/// each error naming its flag, before any scan is read.
+#[test]
+fn schedule_flags_are_checked_naming_the_flag() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let base = [
+        "register",
+        "--data",
+        "/no/such/data",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let cases: [(&[&str], &str); 5] = [
+        (&["--converge-rel-tol", "1e-3"], "--schedule"),
+        (
+            &["--schedule", "fixed", "--converge-window", "5"],
+            "--converge-window",
+        ),
+        (
+            &["--schedule", "converged", "--converge-window", "0"],
+            "--converge-window",
+        ),
+        (
+            &["--schedule", "converged", "--converge-rel-tol=-1"],
+            "--converge-rel-tol",
+        ),
+        (
+            &["--schedule", "converged", "--converge-offset-tol", "nan"],
+            "--converge-offset-tol",
+        ),
+    ];
+    for (extra, flag) in cases {
+        let args: Vec<&str> = base.iter().chain(extra).copied().collect();
+        let run = headcraft(&args);
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert!(!run.status.success(), "{extra:?}");
+        assert_ne!(run.status.code(), Some(101), "panicked: {stderr}");
+        assert!(stderr.contains(flag), "{extra:?}: {stderr}");
+        assert!(!out.exists(), "{extra:?}: nothing written");
     }
 }
