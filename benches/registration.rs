@@ -5,8 +5,8 @@
 //! `register_stage2_step` is the same for stage 2 (offsets along fixed normals);
 //! `register_stage1_step_warm` is stage 1 with warm-started nearest-neighbour searches.
 //! `register_short_two_stage` is one whole registration end to end on a small head (the
-//! procedural head's 1,094-vertex version subdivided once against a 20K-point scan, 30 + 30
-//! iterations): fitter set-up, both stages and the final offsets.
+//! procedural head's 1,094-vertex version subdivided once, 4,358 vertices, against a
+//! 20K-point scan, 30 + 30 iterations): fitter set-up, both stages and the final offsets.
 //!
 //! `cargo bench --bench registration`. Compare with the PyTorch + cKDTree reference
 //! `registration_bench.py --variant ckdtree --subdiv 90` (81,002 vertices) run right after it

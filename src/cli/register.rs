@@ -53,7 +53,7 @@ pub struct RegisterArgs {
     #[arg(long)]
     pub stage2_iterations: Option<usize>,
     /// `fixed`: every stage runs all its iterations (the paper). `converged`: a stage stops
-    /// early once its loss and offsets settle (each stage's default rule, or the config's).
+    /// early once its loss and offsets settle (the default rule, or the config's).
     #[arg(long, value_enum)]
     pub schedule: Option<ScheduleArg>,
     /// Iterations between the convergence checks of both stages (with --schedule converged).
@@ -253,11 +253,8 @@ impl RegisterArgs {
                 bail!("{flag} must be finite and non-negative, got {v}");
             }
         }
-        for (stage, default) in [
-            (&mut r.stage1, Convergence::stage1()),
-            (&mut r.stage2, Convergence::stage2()),
-        ] {
-            let rule = stage.convergence.get_or_insert(default);
+        for stage in [&mut r.stage1, &mut r.stage2] {
+            let rule = stage.convergence.get_or_insert_with(Convergence::default);
             if let Some(w) = self.converge_window {
                 rule.window = w;
             }

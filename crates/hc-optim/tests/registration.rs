@@ -363,3 +363,18 @@ fn the_converged_schedule_stops_earlier_at_the_fixed_schedules_error() {
         );
     }
 }
+
+/// A stage's convergence rule round-trips through TOML, is absent from the paper's
+/// defaults, and a bad one is refused naming the stage and the field.
+#[test]
+fn convergence_rules_round_trip_and_bad_ones_name_stage_and_field() {
+    assert!(RegistrationConfig::default().stage1.convergence.is_none());
+    let mut cfg = RegistrationConfig::default();
+    cfg.stage2.convergence = Some(Convergence::default());
+    let text = toml::to_string(&cfg).unwrap();
+    assert!(text.contains("[stage2.convergence]"), "{text}");
+    assert_eq!(toml::from_str::<RegistrationConfig>(&text).unwrap(), cfg);
+    cfg.stage2.convergence.as_mut().unwrap().window = 0;
+    let e = cfg.validate().unwrap_err().to_string();
+    assert!(e.contains("stage2: convergence.window"), "{e}");
+}

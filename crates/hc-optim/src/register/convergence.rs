@@ -23,9 +23,8 @@ use crate::error::{OptimError, Result};
 /// When a stage may stop before its iteration budget (see the module docs for the test).
 ///
 /// Tolerances are in the registration's working units (120 per FLAME metre, so an
-/// `offset_tol` of 1e-3 is about 8 µm). The defaults, [`Convergence::stage1`] and
-/// [`Convergence::stage2`], were chosen on synthetic heads (`docs/results.md`, "Registration
-/// schedules").
+/// `offset_tol` of 1e-3 is about 8 µm). The default, the same for both stages, was chosen
+/// on a synthetic head ([`Convergence::default`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Convergence {
@@ -42,27 +41,6 @@ pub struct Convergence {
 }
 
 impl Convergence {
-    /// The rule for stage 1 (learning rate 3e-2: Adam moves a vertex by up to ~0.03 working
-    /// units an iteration).
-    pub fn stage1() -> Self {
-        Convergence {
-            window: 50,
-            rel_tol: 2e-3,
-            offset_tol: 5e-2,
-            min_iterations: 200,
-        }
-    }
-
-    /// The rule for stage 2 (learning rate 3e-4, one hundredth of stage 1's steps).
-    pub fn stage2() -> Self {
-        Convergence {
-            window: 50,
-            rel_tol: 2e-3,
-            offset_tol: 5e-3,
-            min_iterations: 200,
-        }
-    }
-
     /// `window` within `1..=MAX_ITERATIONS`, `min_iterations ≤ MAX_ITERATIONS`, finite
     /// non-negative tolerances; the error names the field (`convergence.window`, …).
     pub fn validate(&self) -> Result<()> {
@@ -90,8 +68,18 @@ impl Convergence {
 }
 
 impl Default for Convergence {
+    /// A 50-iteration window, 1e-3 relative loss change, 1e-2 working units (83 µm) of
+    /// offset change, at least 200 iterations. On a synthetic head with the paper's
+    /// settings (`docs/results.md`, "Registration schedules") stage 1 passes this near
+    /// iteration 450 (its window changes fall to ~1e-4 and ~5e-3 and stay there), while
+    /// stage 2, still improving at 1000 iterations, never does.
     fn default() -> Self {
-        Convergence::stage1()
+        Convergence {
+            window: 50,
+            rel_tol: 1e-3,
+            offset_tol: 1e-2,
+            min_iterations: 200,
+        }
     }
 }
 
@@ -276,8 +264,7 @@ mod tests {
 
     #[test]
     fn invalid_rules_are_refused_naming_the_field() {
-        assert!(Convergence::stage1().validate().is_ok());
-        assert!(Convergence::stage2().validate().is_ok());
+        assert!(Convergence::default().validate().is_ok());
         type Spoil = fn(&mut Convergence);
         let bad: [(&str, Spoil); 5] = [
             ("convergence.window", |c| c.window = 0),
@@ -289,7 +276,7 @@ mod tests {
             }),
         ];
         for (field, spoil) in bad {
-            let mut c = Convergence::stage1();
+            let mut c = Convergence::default();
             spoil(&mut c);
             let e = c.validate().expect_err(field).to_string();
             assert!(e.contains(field), "{field}: {e}");
