@@ -382,8 +382,16 @@ pub fn register_scan(
             .and_then(|r| r.history.last().copied()),
         stage1_run: result.stage1.as_ref().map(|r| r.run),
         stage2_run: result.stage2.as_ref().map(|r| r.run),
-        stage1_checks: result.stage1.as_ref().map_or(vec![], |r| r.checks.clone()),
-        stage2_checks: result.stage2.as_ref().map_or(vec![], |r| r.checks.clone()),
+        stage1_checks: result
+            .stage1
+            .as_ref()
+            .map(|r| r.checks.clone())
+            .unwrap_or_default(),
+        stage2_checks: result
+            .stage2
+            .as_ref()
+            .map(|r| r.checks.clone())
+            .unwrap_or_default(),
         flipped_face_fraction: Some(flipped_fraction(&template, &result.registered)),
         max_frozen_offset: Some(frozen_max),
         error_mm,
