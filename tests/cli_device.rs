@@ -20,7 +20,9 @@ fn commands(out: &std::path::Path) -> Vec<Vec<String>> {
     let missing = out.join("missing");
     let (m, o) = (s(&missing).to_string(), s(out).to_string());
     vec![
-        ["train", "--data", &m, "--out", &o].map(String::from).to_vec(),
+        ["train", "--data", &m, "--out", &o]
+            .map(String::from)
+            .to_vec(),
         ["register", "--data", &m, "--out", &o]
             .map(String::from)
             .to_vec(),
@@ -38,7 +40,10 @@ fn unknown_devices_are_refused_naming_the_flag_or_the_variable() {
         args.extend(["--device", "cuda"]);
         let from_flag = headcraft_env(&args, Some("cpu"));
         assert_clean_failure(&from_flag, "--device: unknown device `cuda`");
-        assert!(!out.exists(), "{cmd:?} wrote its output before checking the device");
+        assert!(
+            !out.exists(),
+            "{cmd:?} wrote its output before checking the device"
+        );
     }
 }
 

@@ -62,6 +62,11 @@ fn train_then_generate_a_tiny_run() {
     let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(summary["steps"], 3);
     assert_eq!(summary["resolution"], 8);
+    // The device is named in the summary and recorded in the run.
+    assert_eq!(summary["device"], "cpu (flex)");
+    let config: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(run.join("config.json")).unwrap()).unwrap();
+    assert_eq!(config["device"], "cpu (flex)");
     assert!(run.join("config.json").exists() && run.join("latest.json").exists());
     assert!(run.join("samples").join("step-00000002.png").exists());
 

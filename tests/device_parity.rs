@@ -61,7 +61,10 @@ fn assert_close(what: &str, cpu: &[f64], gpu: &[f64], tol: f64) {
     );
     let d = max_rel(cpu, gpu);
     eprintln!("{what:48} max rel diff {d:.2e} (tolerance {tol:.0e})");
-    assert!(d <= tol, "{what}: cpu and wgpu differ by {d:.3e} > {tol:.0e}");
+    assert!(
+        d <= tol,
+        "{what}: cpu and wgpu differ by {d:.3e} > {tol:.0e}"
+    );
 }
 
 fn mesh() -> TriMesh {
@@ -219,9 +222,7 @@ fn the_uv_sampler_and_its_gradients_match_the_cpu() {
 fn one_registration_iteration_matches_the_cpu() {
     use hc_optim::register::{Registration, RegistrationConfig, Scan};
     let Some((cpu, gpu)) = devices() else { return };
-    let template = icosphere(3)
-        .map_positions(|p| p.normalize() * 0.1)
-        .unwrap();
+    let template = icosphere(3).map_positions(|p| p.normalize() * 0.1).unwrap();
     let scan = Scan::from_mesh(
         icosphere(4)
             .map_positions(|p| p.normalize() * (0.1 + 0.01 * p.z.max(0.0)))
@@ -244,8 +245,18 @@ fn one_registration_iteration_matches_the_cpu() {
     };
     let (lc, oc) = run(&cpu);
     let (lg, og) = run(&gpu);
-    assert_close("registration stage 1: losses of 2 iterations", &lc, &lg, 1e-5);
-    assert_close("registration stage 1: offsets after 2 iterations", &oc, &og, 1e-3);
+    assert_close(
+        "registration stage 1: losses of 2 iterations",
+        &lc,
+        &lg,
+        1e-5,
+    );
+    assert_close(
+        "registration stage 1: offsets after 2 iterations",
+        &oc,
+        &og,
+        1e-3,
+    );
 }
 
 #[test]
@@ -288,8 +299,8 @@ fn one_training_step_with_r1_and_path_length_matches_the_cpu() {
 
 #[test]
 fn two_inversion_steps_match_the_cpu() {
-    use hc_gan::GeneratorConfig;
     use hc_gan::Generator;
+    use hc_gan::GeneratorConfig;
     use hc_invert::{MapTarget, ProjectConfig, project};
     let Some((cpu, gpu)) = devices() else { return };
     let config = GeneratorConfig::new()
@@ -346,13 +357,38 @@ fn register_train_and_invert_run_on_the_gpu_through_the_cli() {
     };
     let p = |path: &Path| path.to_str().unwrap().to_string();
     let s = run(&[
-        "synth", "--count", "1", "--expressions", "1", "--coarse", "--dense-levels", "1",
-        "--oracle-coarse", "--seed", "3", "--out", &p(&data), "--device", "wgpu", "--json",
+        "synth",
+        "--count",
+        "1",
+        "--expressions",
+        "1",
+        "--coarse",
+        "--dense-levels",
+        "1",
+        "--oracle-coarse",
+        "--seed",
+        "3",
+        "--out",
+        &p(&data),
+        "--device",
+        "wgpu",
+        "--json",
     ]);
     on_gpu(&s, "synth");
     let s = run(&[
-        "register", "--data", &p(&data), "--out", &p(&root.join("reg")), "--input-scale",
-        "1", "--stage1-iterations", "3", "--stage2-iterations", "2", "--device", "wgpu",
+        "register",
+        "--data",
+        &p(&data),
+        "--out",
+        &p(&root.join("reg")),
+        "--input-scale",
+        "1",
+        "--stage1-iterations",
+        "3",
+        "--stage2-iterations",
+        "2",
+        "--device",
+        "wgpu",
         "--json",
     ]);
     on_gpu(&s, "register");
@@ -361,21 +397,54 @@ fn register_train_and_invert_run_on_the_gpu_through_the_cli() {
     write_maps(&maps, 4, 8);
     let gan = root.join("gan");
     let s = run(&[
-        "train", "--data", &p(&maps), "--out", &p(&gan), "--resolution", "8", "--kimg",
-        "0.008", "--latent", "8", "--mapping-layers", "1", "--channel-base", "32",
-        "--channel-max", "4", "--batch", "4", "--sample-every", "0", "--device", "wgpu",
+        "train",
+        "--data",
+        &p(&maps),
+        "--out",
+        &p(&gan),
+        "--resolution",
+        "8",
+        "--kimg",
+        "0.008",
+        "--latent",
+        "8",
+        "--mapping-layers",
+        "1",
+        "--channel-base",
+        "32",
+        "--channel-max",
+        "4",
+        "--batch",
+        "4",
+        "--sample-every",
+        "0",
+        "--device",
+        "wgpu",
         "--json",
     ]);
     on_gpu(&s, "train");
     let config: serde_json::Value =
         serde_json::from_slice(&std::fs::read(gan.join("config.json")).unwrap()).unwrap();
     assert!(
-        config["device"].as_str().unwrap_or_default().starts_with("wgpu"),
+        config["device"]
+            .as_str()
+            .unwrap_or_default()
+            .starts_with("wgpu"),
         "config.json: {config}"
     );
     let s = run(&[
-        "invert", "--run", &p(&gan), "--map", &p(&maps.join("m000.npy")), "--steps", "2",
-        "--out", &p(&root.join("inv")), "--device", "wgpu", "--json",
+        "invert",
+        "--run",
+        &p(&gan),
+        "--map",
+        &p(&maps.join("m000.npy")),
+        "--steps",
+        "2",
+        "--out",
+        &p(&root.join("inv")),
+        "--device",
+        "wgpu",
+        "--json",
     ]);
     on_gpu(&s, "invert");
 }

@@ -7,8 +7,8 @@ use clap::{Args, ValueEnum};
 use hc_geom::subdiv::SubdivisionParams;
 use hc_optim::head::HeadModelSpec;
 
-use super::device::DeviceArg;
 use super::Report;
+use super::device::DeviceArg;
 use super::model_arg::ModelArg;
 use super::progress::Bars;
 use crate::demo::{DemoSettings, DemoSummary, Profile};

@@ -10,8 +10,8 @@ use anyhow::bail;
 use clap::{Args, ValueEnum};
 use hc_invert::{LatentSpace, MapLoss, PointTerm};
 
-use super::device::DeviceArg;
 use super::Report;
+use super::device::DeviceArg;
 use super::flag_named;
 use crate::pipeline::invert::{InvertOptions, InvertSummary, InvertTarget, invert};
 
@@ -220,5 +220,7 @@ pub fn run(args: &InvertArgs) -> anyhow::Result<()> {
     let options = args.options()?;
     let opened = args.device.open()?;
     let device = opened.device.clone().autodiff();
-    invert(&options, &device)?.summary.print_on(args.json, &opened)
+    invert(&options, &device)?
+        .summary
+        .print_on(args.json, &opened)
 }

@@ -8,8 +8,8 @@ use hc_optim::register::{
     Convergence, DataTerm, NormalOffsets, RegistrationConfig, StageRun, Stages,
 };
 
-use super::device::DeviceArg;
 use super::Report;
+use super::device::DeviceArg;
 use super::progress::Bars;
 use crate::pipeline::dataset::Shard;
 use crate::pipeline::register::{

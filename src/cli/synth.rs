@@ -5,8 +5,8 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use super::device::DeviceArg;
 use super::Report;
+use super::device::DeviceArg;
 use super::model_arg::ModelArg;
 use super::out_of_range;
 use super::progress::Bars;

@@ -217,7 +217,13 @@ pub fn run(
     let dataset = training_maps(&registration, &maps_dir)?;
     let gan = train_gan(&settings, &dataset, &output.stage("gan")?, device, progress)?;
     let samples = output.stage("samples")?;
-    let (maps, c, r) = generate(&out.join("gan"), settings.samples, 1.0, settings.seed, &plain)?;
+    let (maps, c, r) = generate(
+        &out.join("gan"),
+        settings.samples,
+        1.0,
+        settings.seed,
+        &plain,
+    )?;
     write_maps(&maps, c, r, &samples)?;
 
     // Detailed heads on random identities: the GAN's maps, the PCA baseline's maps, and

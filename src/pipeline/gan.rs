@@ -7,9 +7,9 @@ use anyhow::{Context, bail};
 use burn::tensor::Device;
 use hc_gan::checkpoint;
 use hc_gan::dataset::MapDataset;
-use hc_geom::backend::OpenedDevice;
 use hc_gan::train::{GENERATE_BATCH, MapWriter, Progress, TrainConfig, generate_each, train_on};
 use hc_gan::{GanError, GeneratorConfig};
+use hc_geom::backend::OpenedDevice;
 use serde::Serialize;
 
 use super::OptionOutOfRange;
@@ -184,17 +184,24 @@ pub fn train(
     let start = std::time::Instant::now();
     let mut last = None;
     let autodiff = device.device.clone().autodiff();
-    let result = train_on(config, &data, out, resuming, &autodiff, &mut |p: &Progress| {
-        progress.advance(
-            0,
-            p.stats.step,
-            &format!(
-                "G {:.3} D {:.3} ({:.1} maps/s)",
-                p.stats.g_loss, p.stats.d_loss, p.images_per_s
-            ),
-        );
-        last = Some(p.stats);
-    });
+    let result = train_on(
+        config,
+        &data,
+        out,
+        resuming,
+        &autodiff,
+        &mut |p: &Progress| {
+            progress.advance(
+                0,
+                p.stats.step,
+                &format!(
+                    "G {:.3} D {:.3} ({:.1} maps/s)",
+                    p.stats.g_loss, p.stats.d_loss, p.images_per_s
+                ),
+            );
+            last = Some(p.stats);
+        },
+    );
     progress.finish(0);
     let t = match result {
         Ok(t) => t,

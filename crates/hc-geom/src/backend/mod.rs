@@ -29,7 +29,9 @@ use crate::error::GeomError;
 pub type CpuBackend = burn::backend::Flex;
 
 /// A backend the user can ask for.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum BackendKind {
     /// burn's `flex` CPU backend (SIMD, rayon).

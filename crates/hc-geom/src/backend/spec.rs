@@ -31,7 +31,9 @@ impl DeviceSpec {
     /// A malformed value is an error naming where it came from.
     pub fn from_flag_or_env(flag: Option<&str>) -> Result<DeviceSpec, DeviceError> {
         if let Some(value) = flag {
-            return value.parse().map_err(|e: DeviceError| e.from_source("--device"));
+            return value
+                .parse()
+                .map_err(|e: DeviceError| e.from_source("--device"));
         }
         match std::env::var(DEVICE_ENV) {
             Ok(value) if !value.trim().is_empty() => value
@@ -189,12 +191,18 @@ mod tests {
 
     #[test]
     fn refuses_malformed_names_naming_the_source() {
-        for bad in ["", "cuda", "cpu:0", "wgpu:", "wgpu:-1", "wgpu:x", "wgpu:1:2"] {
+        for bad in [
+            "", "cuda", "cpu:0", "wgpu:", "wgpu:-1", "wgpu:x", "wgpu:1:2",
+        ] {
             let err = bad.parse::<DeviceSpec>().unwrap_err();
             assert!(matches!(err, DeviceError::Unknown { .. }), "{bad}: {err}");
         }
         let err = DeviceSpec::from_flag_or_env(Some("tpu")).unwrap_err();
-        assert!(err.to_string().starts_with("--device: unknown device `tpu`"), "{err}");
+        assert!(
+            err.to_string()
+                .starts_with("--device: unknown device `tpu`"),
+            "{err}"
+        );
         assert!(!err.to_string().contains('\n'));
     }
 

@@ -46,10 +46,7 @@ fn listed() -> &'static [(AdapterInfo, DeviceKind)] {
                     .collect();
             // Keep the instance: the Vulkan loader misbehaves when instances come and go.
             std::mem::forget(instance);
-            if infos
-                .iter()
-                .any(|i| i.device_type != wgpu::DeviceType::Cpu)
-            {
+            if infos.iter().any(|i| i.device_type != wgpu::DeviceType::Cpu) {
                 return with_kinds(&infos);
             }
             if software_only.is_none() && !infos.is_empty() {
