@@ -10,6 +10,7 @@ use anyhow::bail;
 use clap::{Args, ValueEnum};
 
 use super::Report;
+use super::device::DeviceArg;
 use super::model_arg::ModelArg;
 use super::out_of_range;
 use crate::pipeline::complete::{
@@ -88,6 +89,8 @@ pub struct CompleteArgs {
     pub w_avg_samples: usize,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    #[command(flatten)]
+    pub device: DeviceArg,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
@@ -158,6 +161,7 @@ impl CompleteArgs {
 
 pub fn run(args: &CompleteArgs) -> anyhow::Result<()> {
     let options = args.options()?;
-    let device = hc_geom::backend::cpu_autodiff();
-    complete(&options, &device)?.print(args.json)
+    let opened = args.device.open()?;
+    let device = opened.device.clone().autodiff();
+    complete(&options, &device)?.print_on(args.json, &opened)
 }

@@ -11,6 +11,7 @@ use clap::{Args, Subcommand, ValueEnum};
 use hc_geom::metrics::{CloudNormalization, MetricOptions};
 
 use super::Report;
+use super::device::DeviceArg;
 use super::out_of_range;
 use crate::pipeline::baseline::{
     BaselineHeads, BaselineSummary, PcaHeadsOptions, PcaMapsOptions, TemplateBaselineOptions,
@@ -94,6 +95,8 @@ pub struct EvalArgs {
     /// The mesh file of each scan folder when a folder is an NPHM layout.
     #[arg(long, default_value = "scan.ply")]
     pub layout_file: String,
+    #[command(flatten)]
+    pub device: DeviceArg,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
@@ -173,8 +176,9 @@ impl EvalArgs {
 
 pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     let options = args.options()?;
-    let device = hc_geom::backend::device(hc_geom::backend::BackendKind::Cpu)?;
-    evaluate(&options, &device)?.print(args.json)
+    let opened = args.device.open()?;
+    let device = opened.device.clone();
+    evaluate(&options, &device)?.print_on(args.json, &opened)
 }
 
 #[derive(Debug, Subcommand)]
@@ -213,6 +217,8 @@ pub struct PcaHeadsArgs {
     pub dense_levels: u32,
     #[command(flatten)]
     pub model: ModelArg,
+    #[command(flatten)]
+    pub device: DeviceArg,
     #[arg(long)]
     pub json: bool,
 }
@@ -233,6 +239,8 @@ pub struct TemplateArgs {
     pub dense_levels: u32,
     #[command(flatten)]
     pub model: ModelArg,
+    #[command(flatten)]
+    pub device: DeviceArg,
     #[arg(long)]
     pub json: bool,
 }
@@ -282,8 +290,9 @@ pub fn baseline(cmd: BaselineCommand) -> anyhow::Result<()> {
                 out: args.out.clone(),
             };
             options.validate().map_err(range)?;
-            let device = hc_geom::backend::device(hc_geom::backend::BackendKind::Cpu)?;
-            template_baseline(&options, &device)?.print(args.json)
+            let opened = args.device.open()?;
+            let device = opened.device.clone();
+            template_baseline(&options, &device)?.print_on(args.json, &opened)
         }
         BaselineCommand::Pca(args) => {
             let options = PcaMapsOptions {
@@ -310,8 +319,9 @@ pub fn baseline(cmd: BaselineCommand) -> anyhow::Result<()> {
                 components: args.components,
             };
             options.validate().map_err(range)?;
-            let device = hc_geom::backend::device(hc_geom::backend::BackendKind::Cpu)?;
-            pca_head_baseline(&options, &device)?.print(args.json)
+            let opened = args.device.open()?;
+            let device = opened.device.clone();
+            pca_head_baseline(&options, &device)?.print_on(args.json, &opened)
         }
     }
 }

@@ -5,9 +5,9 @@ use std::path::PathBuf;
 
 use anyhow::bail;
 use clap::Args;
-use hc_geom::backend::{BackendKind, device};
 
 use super::Report;
+use super::device::DeviceArg;
 use super::model_arg::ModelArg;
 use super::progress::Bars;
 use crate::pipeline::fit::{FitOptions, FitSummary, LandmarkSource, fit_scan, write_fit};
@@ -52,6 +52,8 @@ pub struct FitArgs {
     /// non-manifold and long-edge faces, small components, isolated vertices, outliers).
     #[arg(long)]
     pub no_scan_cleanup: bool,
+    #[command(flatten)]
+    pub device: DeviceArg,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
@@ -125,7 +127,8 @@ impl FitArgs {
 pub fn run(args: &FitArgs) -> anyhow::Result<()> {
     let options = args.options()?;
     NewOutput::check(&args.out)?;
-    let dev = device(BackendKind::Cpu)?;
+    let opened = args.device.open()?;
+    let dev = opened.device.clone();
     let model = args.model.load(&dev)?;
     let mut fitted = fit_scan(&model, &options, &dev, &Bars::new())?;
     fitted.summary.out = args.out.clone();
@@ -133,5 +136,5 @@ pub fn run(args: &FitArgs) -> anyhow::Result<()> {
     let claimed = NewOutput::prepare(&args.out)?;
     write_fit(claimed.staging(), &fitted)?;
     claimed.commit()?;
-    fitted.summary.print(args.json)
+    fitted.summary.print_on(args.json, &opened)
 }

@@ -7,6 +7,7 @@ use clap::Args;
 use hc_gan::train::GENERATE_BATCH;
 
 use super::Report;
+use super::device::DeviceArg;
 use super::out_of_range;
 use super::progress::Bars;
 use crate::pipeline::gan::{
@@ -70,6 +71,8 @@ pub struct TrainArgs {
     /// as if it had never stopped. Without it, a folder that holds a checkpoint is refused.
     #[arg(long)]
     pub resume: bool,
+    #[command(flatten)]
+    pub device: DeviceArg,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
@@ -96,6 +99,8 @@ pub struct GenerateArgs {
     /// Output folder for `map-NNNNN.npy` (raw displacement units), PNG previews and a grid.
     #[arg(long)]
     pub out: PathBuf,
+    #[command(flatten)]
+    pub device: DeviceArg,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
@@ -158,8 +163,8 @@ impl TrainArgs {
 
 pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
     let options = args.options()?;
-    let device = hc_geom::backend::cpu_autodiff();
-    train_run(&options, &device, &Bars::new())?.print(args.json)
+    let opened = args.device.open()?;
+    train_run(&options, &opened, &Bars::new())?.print_on(args.json, &opened)
 }
 
 impl GenerateArgs {
@@ -178,6 +183,7 @@ impl GenerateArgs {
 
 pub fn generate_maps(args: &GenerateArgs) -> anyhow::Result<()> {
     let options = args.options()?;
-    let device = hc_geom::backend::device(hc_geom::backend::BackendKind::Cpu)?;
-    generate(&options, &device)?.print(args.json)
+    let opened = args.device.open()?;
+    let device = opened.device.clone();
+    generate(&options, &device)?.print_on(args.json, &opened)
 }

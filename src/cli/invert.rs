@@ -11,6 +11,7 @@ use clap::{Args, ValueEnum};
 use hc_invert::{LatentSpace, MapLoss, PointTerm};
 
 use super::Report;
+use super::device::DeviceArg;
 use super::flag_named;
 use crate::pipeline::invert::{InvertOptions, InvertSummary, InvertTarget, invert};
 
@@ -108,6 +109,8 @@ pub struct InvertArgs {
     pub w_avg_samples: usize,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    #[command(flatten)]
+    pub device: DeviceArg,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
@@ -215,6 +218,9 @@ impl Report for InvertSummary {
 
 pub fn run(args: &InvertArgs) -> anyhow::Result<()> {
     let options = args.options()?;
-    let device = hc_geom::backend::cpu_autodiff();
-    invert(&options, &device)?.summary.print(args.json)
+    let opened = args.device.open()?;
+    let device = opened.device.clone().autodiff();
+    invert(&options, &device)?
+        .summary
+        .print_on(args.json, &opened)
 }

@@ -9,6 +9,7 @@ use hc_optim::register::{
 };
 
 use super::Report;
+use super::device::DeviceArg;
 use super::progress::Bars;
 use crate::pipeline::dataset::Shard;
 use crate::pipeline::register::{
@@ -102,6 +103,8 @@ pub struct RegisterArgs {
     /// normals (see `scan_cleanup` in the config for the single steps).
     #[arg(long)]
     pub no_scan_cleanup: bool,
+    #[command(flatten)]
+    pub device: DeviceArg,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
@@ -335,7 +338,8 @@ impl Report for DatasetSummary {
 
 pub fn run(args: &RegisterArgs) -> anyhow::Result<()> {
     let options = args.options()?;
-    let device = hc_geom::backend::cpu_autodiff();
+    let opened = args.device.open()?;
+    let device = opened.device.clone().autodiff();
     let summary = register_dataset(
         &args.data,
         &args.out,
@@ -351,7 +355,7 @@ pub fn run(args: &RegisterArgs) -> anyhow::Result<()> {
         }
         Err(e) => e,
     })?;
-    summary.print(args.json)?;
+    summary.print_on(args.json, &opened)?;
     let failed = summary.count("failed");
     if failed > 0 {
         bail!(

@@ -10,6 +10,7 @@ use clap::{Args, ValueEnum};
 use hc_optim::detail::Derivation;
 
 use super::Report;
+use super::device::DeviceArg;
 use super::model_arg::ModelArg;
 use super::out_of_range;
 use super::progress::Bars;
@@ -134,6 +135,8 @@ pub struct SampleArgs {
     pub out: PathBuf,
     #[command(flatten)]
     pub detail: DetailArgs,
+    #[command(flatten)]
+    pub device: DeviceArg,
     #[arg(long)]
     pub json: bool,
 }
@@ -195,8 +198,9 @@ impl SampleArgs {
 
 pub fn sample(args: &SampleArgs) -> anyhow::Result<()> {
     let options = args.options()?;
-    let device = hc_geom::backend::device(hc_geom::backend::BackendKind::Cpu)?;
-    sample_heads(&options, &device, &Bars::new())?.print(args.json)
+    let opened = args.device.open()?;
+    let device = opened.device.clone();
+    sample_heads(&options, &device, &Bars::new())?.print_on(args.json, &opened)
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -244,6 +248,8 @@ pub struct AnimateArgs {
     pub out: PathBuf,
     #[command(flatten)]
     pub detail: DetailArgs,
+    #[command(flatten)]
+    pub device: DeviceArg,
     #[arg(long)]
     pub json: bool,
 }
@@ -298,6 +304,7 @@ impl AnimateArgs {
 
 pub fn animate(args: &AnimateArgs) -> anyhow::Result<()> {
     let options = args.options()?;
-    let device = hc_geom::backend::device(hc_geom::backend::BackendKind::Cpu)?;
-    animate_head(&options, &device, &Bars::new())?.print(args.json)
+    let opened = args.device.open()?;
+    let device = opened.device.clone();
+    animate_head(&options, &device, &Bars::new())?.print_on(args.json, &opened)
 }

@@ -5,9 +5,9 @@ use std::path::PathBuf;
 
 use anyhow::bail;
 use clap::{Args, Subcommand};
-use hc_geom::backend::{BackendKind, device};
 
 use super::Report;
+use super::device::DeviceArg;
 use super::flag_named;
 use crate::pipeline::uv::{
     BakeSummary, LayoutChoice, PreviewSource, PreviewSummary, UvBakeOptions, UvPreviewOptions,
@@ -76,6 +76,8 @@ pub struct SampleArgs {
     /// Working units per mesh unit of a `.png` map.
     #[arg(long, default_value_t = 120.0)]
     pub working_scale: f32,
+    #[command(flatten)]
+    pub device: DeviceArg,
     /// Print a JSON summary instead of text.
     #[arg(long)]
     pub json: bool,
@@ -167,8 +169,9 @@ fn sample(args: &SampleArgs) -> anyhow::Result<()> {
         out: args.out.clone(),
         working_scale: args.working_scale,
     };
-    let dev = device(BackendKind::Cpu)?;
-    sample_map(&options, &dev)?.print(args.json)
+    let opened = args.device.open()?;
+    let dev = opened.device.clone();
+    sample_map(&options, &dev)?.print_on(args.json, &opened)
 }
 
 impl Report for PreviewSummary {

@@ -9,6 +9,7 @@ use hc_gan::checkpoint;
 use hc_gan::dataset::MapDataset;
 use hc_gan::train::{GENERATE_BATCH, MapWriter, Progress, TrainConfig, generate_each, train_on};
 use hc_gan::{GanError, GeneratorConfig};
+use hc_geom::backend::OpenedDevice;
 use serde::Serialize;
 
 use super::OptionOutOfRange;
@@ -124,11 +125,12 @@ pub struct TrainSummary {
     pub seconds: f64,
 }
 
-/// Train (or resume) `options` on `device` (an autodiff device). Progress: the steps at
-/// level 0. A diverged run keeps its last good checkpoint and says how to go on.
+/// Train (or resume) `options` on `device` (autodiff is added here), recorded in the run's
+/// `config.json`. Progress: the steps at level 0. A diverged run keeps its last good
+/// checkpoint and says how to go on.
 pub fn train(
     options: &TrainOptions,
-    device: &Device,
+    device: &OpenedDevice,
     progress: &dyn ProgressSink,
 ) -> anyhow::Result<TrainSummary> {
     options.validate()?;
@@ -156,7 +158,7 @@ pub fn train(
         );
     }
     let resuming = options.resume && latest.is_some();
-    let config = if resuming {
+    let mut config = if resuming {
         // Continue under the run's own configuration; only the length and the learning
         // rates may change.
         let mut c = checkpoint::load_config(out)?.with_kimg(options.kimg);
@@ -173,6 +175,7 @@ pub fn train(
     config
         .validate()
         .with_context(|| format!("training on {}", options.data.display()))?;
+    config.device = Some(device.description.clone());
     if resuming {
         checkpoint::save_config(out, &config)?;
     }
@@ -180,17 +183,25 @@ pub fn train(
     progress.start(0, "train", config.total_steps());
     let start = std::time::Instant::now();
     let mut last = None;
-    let result = train_on(config, &data, out, resuming, device, &mut |p: &Progress| {
-        progress.advance(
-            0,
-            p.stats.step,
-            &format!(
-                "G {:.3} D {:.3} ({:.1} maps/s)",
-                p.stats.g_loss, p.stats.d_loss, p.images_per_s
-            ),
-        );
-        last = Some(p.stats);
-    });
+    let autodiff = device.device.clone().autodiff();
+    let result = train_on(
+        config,
+        &data,
+        out,
+        resuming,
+        &autodiff,
+        &mut |p: &Progress| {
+            progress.advance(
+                0,
+                p.stats.step,
+                &format!(
+                    "G {:.3} D {:.3} ({:.1} maps/s)",
+                    p.stats.g_loss, p.stats.d_loss, p.images_per_s
+                ),
+            );
+            last = Some(p.stats);
+        },
+    );
     progress.finish(0);
     let t = match result {
         Ok(t) => t,
