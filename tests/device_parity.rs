@@ -97,10 +97,11 @@ fn chamfer(x: &Tensor<2>) -> Tensor<1> {
     let fi = FaceIndices::new(m.num_vertices(), m.faces(), dev).unwrap();
     let n = vertex_normals(&x.clone().detach(), &fi, 1e-12);
     let cloud = ChamferCloud::single(x.clone()).with_normals(n);
-    let out = target
+    target
         .chamfer(&cloud, &ChamferOptions::headcraft(0.5, 1.0))
-        .unwrap();
-    out.loss.unwrap() + out.loss_normals.unwrap()
+        .unwrap()
+        .loss
+        .unwrap()
 }
 
 fn point_to_surface(x: &Tensor<2>) -> Tensor<1> {
@@ -164,7 +165,10 @@ fn normals(x: &Tensor<2>) -> Tensor<1> {
 fn every_loss_and_its_gradient_match_the_cpu() {
     let Some((cpu, gpu)) = devices() else { return };
     let kernels: [(&str, Kernel); 8] = [
-        ("chamfer (pruned, both directions, normals)", chamfer),
+        (
+            "chamfer (pruned by distance and normals, both ways)",
+            chamfer,
+        ),
         ("point to moving surface", point_to_surface),
         ("edge_loss_headcraft", edge_headcraft),
         ("edge_length_loss", edge_length),

@@ -53,7 +53,9 @@ fn listed() -> &'static [(AdapterInfo, DeviceKind)] {
                 software_only = Some(infos);
             }
         }
-        software_only.map(|i| with_kinds(&i)).unwrap_or_default()
+        software_only
+            .map(|infos: Vec<wgpu::AdapterInfo>| with_kinds(&infos))
+            .unwrap_or_default()
     })
 }
 
@@ -137,14 +139,14 @@ pub(super) fn open_wgpu(spec: DeviceSpec) -> Result<OpenedDevice, DeviceError> {
     let description = format!("{spec} {} ({}, {})", info.name, info.api, info.device_type);
     let mut started = STARTED.lock().unwrap_or_else(|p| p.into_inner());
     if !started.iter().any(|(k, _)| *k == kind) {
-        let device = WgpuDevice::new(wgpu_kind(kind));
+        let device = WgpuDevice::new(wgpu_kind(kind.clone()));
         try_init_setup::<AutoGraphicsApi>(&device, RuntimeOptions::default()).map_err(|e| {
             DeviceError::Init {
                 spec,
                 detail: format!("{e:?}").replace('\n', " "),
             }
         })?;
-        started.push((kind, description.clone()));
+        started.push((kind.clone(), description.clone()));
     }
     Ok(OpenedDevice {
         spec,
