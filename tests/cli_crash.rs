@@ -5,7 +5,7 @@
 //! clears only the staging folders that are its own; `generate` in bounded batches.
 
 mod common;
-use common::{assert_clean_failure, headcraft, s};
+use common::{assert_clean_failure, headcraft, s, write_maps};
 
 use std::os::unix::process::ExitStatusExt;
 use std::path::{Path, PathBuf};
@@ -20,19 +20,6 @@ use hc_geom::io::{PlyEncoding, write_ply};
 use hc_geom::mesh::primitives::icosphere;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
-
-/// `n` one-channel `res`² maps of a smooth bump, as `.npy` files in `dir`.
-fn write_maps(dir: &Path, n: usize, res: usize) {
-    std::fs::create_dir_all(dir).unwrap();
-    for i in 0..n {
-        let c = 0.3 * res as f32 + (i as f32 * 0.37) % (0.4 * res as f32);
-        let a = ndarray::ArrayD::from_shape_fn(vec![1, res, res], |ix| {
-            let (y, x) = (ix[1] as f32, ix[2] as f32);
-            (-((x - c).powi(2) + (y - c).powi(2)) / 4.0).exp()
-        });
-        hc_geom::io::write_npy(dir.join(format!("m{i:03}.npy")), &a).unwrap();
-    }
-}
 
 /// Batch of the tiny runs below (`--kimg` = steps · BATCH / 1000).
 const BATCH: u64 = 4;

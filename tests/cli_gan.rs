@@ -3,22 +3,7 @@
 //! one-line reason that names the file.
 
 mod common;
-use common::{assert_clean_failure, headcraft, s};
-
-use std::path::Path;
-
-/// `n` one-channel `res`² maps of a smooth bump, as `.npy` files in `dir`.
-fn write_maps(dir: &Path, n: usize, res: usize) {
-    std::fs::create_dir_all(dir).unwrap();
-    for i in 0..n {
-        let c = 0.3 * res as f32 + (i as f32 * 0.37) % (0.4 * res as f32);
-        let a = ndarray::ArrayD::from_shape_fn(vec![1, res, res], |ix| {
-            let (y, x) = (ix[1] as f32, ix[2] as f32);
-            (-((x - c).powi(2) + (y - c).powi(2)) / 4.0).exp()
-        });
-        hc_geom::io::write_npy(dir.join(format!("m{i:03}.npy")), &a).unwrap();
-    }
-}
+use common::{assert_clean_failure, headcraft, s, write_maps};
 
 #[test]
 fn train_then_generate_a_tiny_run() {

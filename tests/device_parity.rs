@@ -10,6 +10,7 @@
 //! (CI sets it where Mesa's software Vulkan is installed), which makes a missing adapter fail.
 
 mod common;
+use common::write_maps;
 
 use std::path::Path;
 
@@ -263,21 +264,26 @@ fn one_registration_iteration_matches_the_cpu() {
     );
 }
 
-#[test]
-fn one_training_step_with_r1_and_path_length_matches_the_cpu() {
-    use hc_gan::GeneratorConfig;
-    use hc_gan::rng::normal_tensor;
-    use hc_gan::train::{TrainConfig, Trainer};
-    use rand::SeedableRng;
-    let Some((cpu, gpu)) = devices() else { return };
-    let g = GeneratorConfig::new()
+/// 16², 3 channels, z = w = 16, two mapping layers, 16 feature maps: small enough for a
+/// software adapter.
+fn tiny_generator() -> hc_gan::GeneratorConfig {
+    hc_gan::GeneratorConfig::new()
         .with_z_dim(16)
         .with_w_dim(16)
         .with_mapping_layers(2)
         .with_resolution(16)
         .with_channels(3)
         .with_channel_base(256)
-        .with_channel_max(16);
+        .with_channel_max(16)
+}
+
+#[test]
+fn one_training_step_with_r1_and_path_length_matches_the_cpu() {
+    use hc_gan::rng::normal_tensor;
+    use hc_gan::train::{TrainConfig, Trainer};
+    use rand::SeedableRng;
+    let Some((cpu, gpu)) = devices() else { return };
+    let g = tiny_generator();
     // R1 and path-length regularisation both on the first step.
     let config = TrainConfig::for_generator(g)
         .with_batch(4)
@@ -304,17 +310,9 @@ fn one_training_step_with_r1_and_path_length_matches_the_cpu() {
 #[test]
 fn two_inversion_steps_match_the_cpu() {
     use hc_gan::Generator;
-    use hc_gan::GeneratorConfig;
     use hc_invert::{MapTarget, ProjectConfig, project};
     let Some((cpu, gpu)) = devices() else { return };
-    let config = GeneratorConfig::new()
-        .with_z_dim(16)
-        .with_w_dim(16)
-        .with_mapping_layers(2)
-        .with_resolution(16)
-        .with_channels(3)
-        .with_channel_base(256)
-        .with_channel_max(16);
+    let config = tiny_generator();
     let run = |dev: &Device| {
         let g = Generator::new(&config, 2, dev).unwrap();
         let target: Vec<f64> = (0..3 * 16 * 16)
@@ -451,17 +449,4 @@ fn register_train_and_invert_run_on_the_gpu_through_the_cli() {
         "--json",
     ]);
     on_gpu(&s, "invert");
-}
-
-/// `n` one-channel `res`² maps of a smooth bump, as `.npy` files in `dir`.
-fn write_maps(dir: &Path, n: usize, res: usize) {
-    std::fs::create_dir_all(dir).unwrap();
-    for i in 0..n {
-        let c = 0.3 * res as f32 + (i as f32 * 0.37) % (0.4 * res as f32);
-        let a = ndarray::ArrayD::from_shape_fn(vec![1, res, res], |ix| {
-            let (y, x) = (ix[1] as f32, ix[2] as f32);
-            (-((x - c).powi(2) + (y - c).powi(2)) / 4.0).exp()
-        });
-        hc_geom::io::write_npy(dir.join(format!("m{i:03}.npy")), &a).unwrap();
-    }
 }

@@ -34,3 +34,16 @@ pub fn assert_clean_failure(out: &Output, must_name: &str) {
 pub fn s(p: &Path) -> &str {
     p.to_str().expect("test paths are UTF-8")
 }
+
+/// `n` one-channel `res`² maps of a smooth bump, as `.npy` files in `dir`.
+pub fn write_maps(dir: &Path, n: usize, res: usize) {
+    std::fs::create_dir_all(dir).unwrap();
+    for i in 0..n {
+        let c = 0.3 * res as f32 + (i as f32 * 0.37) % (0.4 * res as f32);
+        let a = ndarray::ArrayD::from_shape_fn(vec![1, res, res], |ix| {
+            let (y, x) = (ix[1] as f32, ix[2] as f32);
+            (-((x - c).powi(2) + (y - c).powi(2)) / 4.0).exp()
+        });
+        hc_geom::io::write_npy(dir.join(format!("m{i:03}.npy")), &a).unwrap();
+    }
+}
