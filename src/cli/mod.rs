@@ -1,6 +1,7 @@
 //! Argument parsing and dispatch. Every command exits non-zero with a one-line reason on bad
 //! input (never a panic), and `--json` prints a machine-readable summary on stdout.
 
+mod bench;
 mod complete;
 mod demo;
 mod device;
@@ -62,6 +63,9 @@ pub enum Command {
     Invert(invert::InvertArgs),
     /// Complete a head from a depth frame or partial points (paper's route or the 3D one).
     Complete(complete::CompleteArgs),
+    /// Measured protocols on built-in data (`table1`: the paper's Table 1 with intervals).
+    #[command(subcommand)]
+    Bench(bench::BenchCommand),
 }
 
 /// A pipeline option out of range, reworded with its flag: `renamed` maps the options whose
@@ -100,5 +104,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Animate(args) => sample::animate(&args),
         Command::Invert(args) => invert::run(&args),
         Command::Complete(args) => complete::run(&args),
+        Command::Bench(cmd) => bench::run(cmd),
     }
 }

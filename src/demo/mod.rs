@@ -26,7 +26,6 @@ use hc_gan::train::{Progress, TrainConfig, generate, train_on, write_maps};
 use hc_geom::TriMesh;
 use hc_geom::backend::OpenedDevice;
 use hc_geom::subdiv::SubdivisionParams;
-use hc_optim::register::{RegistrationConfig, StageConfig};
 use serde::Serialize;
 
 use crate::pipeline::baseline::pca_maps;
@@ -34,7 +33,7 @@ use crate::pipeline::dataset::Shard;
 use crate::pipeline::eval::metrics_json;
 use crate::pipeline::heads::HeadTemplate;
 use crate::pipeline::progress::ProgressSink;
-use crate::pipeline::register::{DatasetSummary, RegisterOptions, StageMasks, register_dataset};
+use crate::pipeline::register::{DatasetSummary, register_dataset, synthetic_dataset_options};
 use crate::pipeline::synth::{CoarseHeads, SynthOptions, write_dataset};
 use hc_optim::head::HeadModelSpec;
 
@@ -162,38 +161,13 @@ pub fn run(
     .context("synthesising the dataset")?;
 
     let registrations = output.stage("registrations")?;
-    let options = RegisterOptions {
-        registration: RegistrationConfig {
-            stage1: StageConfig {
-                iterations: settings.stage1_iterations,
-                ..StageConfig::paper_stage1()
-            },
-            stage2: StageConfig {
-                iterations: settings.stage2_iterations,
-                ..StageConfig::paper_stage2()
-            },
-            ..RegistrationConfig::default()
-        },
-        input_scale: 1.0,
-        masks: StageMasks::Regions {
-            file: data.join("regions.json"),
-            stage1: ["scalp", "backside", "neck"].map(String::from).to_vec(),
-            stage2_frozen: [
-                "left_ear",
-                "right_ear",
-                "left_eyeball",
-                "right_eyeball",
-                "inner_mouth",
-            ]
-            .map(String::from)
-            .to_vec(),
-        },
-        subdivision: settings.subdivision,
-        layout: Some(data.join("template.obj")),
-        map_resolution: settings.map_resolution,
-        training_size: settings.gan_resolution,
-        ..RegisterOptions::default()
-    };
+    let options = synthetic_dataset_options(
+        &data,
+        [settings.stage1_iterations, settings.stage2_iterations],
+        settings.subdivision,
+        settings.map_resolution,
+        settings.gan_resolution,
+    );
     let registration = register_dataset(
         &data,
         &registrations,

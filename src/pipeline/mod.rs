@@ -14,6 +14,7 @@ pub mod register;
 pub mod run_format;
 pub mod sample;
 pub mod synth;
+pub mod table1;
 pub mod uv;
 
 use std::path::{Path, PathBuf};

@@ -31,7 +31,7 @@ use hc_geom::uv::{
     vertex_mask_from_uv_mask, write_map,
 };
 use hc_optim::register::{
-    LossRecord, Registration, RegistrationConfig, Scan, Stage, StageRun, WindowCheck,
+    LossRecord, Registration, RegistrationConfig, Scan, Stage, StageConfig, StageRun, WindowCheck,
 };
 use serde::{Deserialize, Serialize};
 
@@ -295,18 +295,12 @@ pub fn register_scan(
     let coarse = read_mesh(entry.dir.join("flame.ply"))?.map_positions(|p| p * to_metres)?;
     let cleanup = options.clean_scans.then_some(&options.scan_cleanup);
     let (scan, scan_cleanup) = read_scan(&entry.dir.join("scan.ply"), to_metres, cleanup)?;
-    let s = options.registration.working_scale;
-    let (dense, parents) =
-        subdivide_with_parents(&coarse.map_positions(|p| p * s)?, &options.subdivision)
-            .with_context(|| format!("subdividing {}", entry.dir.join("flame.ply").display()))?;
-    let template = dense.mesh.map_positions(|p| p / s)?.with_corner_uvs(None)?;
-    let dense_layout = match &options.layout {
-        Some(path) => {
-            let coarse_layout = read_coarse_layout(path, &coarse)?;
-            Some(transfer_layout(&parents, coarse.faces(), &coarse_layout)?)
-        }
-        None => None,
-    };
+    let DenseTemplate {
+        subdivision: dense,
+        template,
+        layout: dense_layout,
+    } = dense_template(&coarse, options)
+        .with_context(|| format!("subdividing {}", entry.dir.join("flame.ply").display()))?;
     let (free1, free2) = stage_masks(
         &options.masks,
         &dense.operator,
@@ -454,6 +448,138 @@ pub fn register_scan(
         training_sample,
         ..report
     })
+}
+
+/// The options a synthetic dataset in `data` (as `synth` writes it) is registered with by
+/// `demo` and `bench table1`: the paper's two stages with `iterations` Adam steps each, its
+/// masks from `data/regions.json` (stage 1 moves the scalp, back and neck; stage 2 freezes
+/// the ears, eyeballs and inner mouth), the dataset's `template.obj` layout, offset maps of
+/// `map_resolution`² and training samples of `training_size`².
+pub fn synthetic_dataset_options(
+    data: &Path,
+    iterations: [usize; 2],
+    subdivision: SubdivisionParams,
+    map_resolution: usize,
+    training_size: usize,
+) -> RegisterOptions {
+    RegisterOptions {
+        registration: RegistrationConfig {
+            stage1: StageConfig {
+                iterations: iterations[0],
+                ..StageConfig::paper_stage1()
+            },
+            stage2: StageConfig {
+                iterations: iterations[1],
+                ..StageConfig::paper_stage2()
+            },
+            ..RegistrationConfig::default()
+        },
+        input_scale: 1.0,
+        masks: StageMasks::Regions {
+            file: data.join("regions.json"),
+            stage1: ["scalp", "backside", "neck"].map(String::from).to_vec(),
+            stage2_frozen: [
+                "left_ear",
+                "right_ear",
+                "left_eyeball",
+                "right_eyeball",
+                "inner_mouth",
+            ]
+            .map(String::from)
+            .to_vec(),
+        },
+        subdivision,
+        layout: Some(data.join("template.obj")),
+        map_resolution,
+        training_size,
+        ..RegisterOptions::default()
+    }
+}
+
+/// The dense template a registration of `coarse` (FLAME metres) starts from.
+pub struct DenseTemplate {
+    /// The subdivision (in working units) and its operator.
+    pub subdivision: hc_geom::subdiv::Subdivision,
+    /// Its mesh in FLAME metres, without face-corner UVs.
+    pub template: TriMesh,
+    /// The UV layout carried to it, when `options.layout` names one.
+    pub layout: Option<UvLayout>,
+}
+
+/// `coarse` subdivided as `options.subdivision` says (in working units, where HeadCraft's
+/// adaptive thresholds are set) and `options.layout` carried onto the result.
+pub fn dense_template(
+    coarse: &TriMesh,
+    options: &RegisterOptions,
+) -> anyhow::Result<DenseTemplate> {
+    let s = options.registration.working_scale;
+    let (subdivision, parents) =
+        subdivide_with_parents(&coarse.map_positions(|p| p * s)?, &options.subdivision)?;
+    let template = subdivision
+        .mesh
+        .map_positions(|p| p / s)?
+        .with_corner_uvs(None)?;
+    let layout = match &options.layout {
+        Some(path) => {
+            let coarse_layout = read_coarse_layout(path, coarse)?;
+            Some(transfer_layout(&parents, coarse.faces(), &coarse_layout)?)
+        }
+        None => None,
+    };
+    Ok(DenseTemplate {
+        subdivision,
+        template,
+        layout,
+    })
+}
+
+/// The training sample (`[6, S, S]`, working units) a perfect registration of the
+/// synthetic scan in `dir` would bake: its true displaced surface `gt_dense.ply` over the
+/// dense template of its true coarse head `gt_flame.ply`. This is the ground-truth map of
+/// the scan, for controls that separate registration error from generative error; it
+/// needs `options.layout` and a subdivision that reproduces the synthesis' dense topology
+/// (uniform Butterfly with the dataset's dense levels).
+pub fn truth_training_sample(dir: &Path, options: &RegisterOptions) -> anyhow::Result<UvMap> {
+    let to_metres = 1.0 / options.input_scale;
+    let coarse_path = dir.join("gt_flame.ply");
+    let dense_path = dir.join("gt_dense.ply");
+    let coarse = read_mesh(&coarse_path)?.map_positions(|p| p * to_metres)?;
+    let truth = read_mesh(&dense_path)?.map_positions(|p| p * to_metres)?;
+    let dense = dense_template(&coarse, options)
+        .with_context(|| format!("subdividing {}", coarse_path.display()))?;
+    let layout = dense
+        .layout
+        .as_ref()
+        .context("a ground-truth map needs the registration's UV layout")?;
+    if truth.faces() != dense.template.faces() {
+        bail!(
+            "{}: its topology ({} vertices) is not the dense template's ({} vertices); \
+             subdivide as the dataset was synthesised (uniform, its dense levels)",
+            dense_path.display(),
+            truth.num_vertices(),
+            dense.template.num_vertices()
+        );
+    }
+    Ok(bake_training_sample(&dense.template, &truth, layout, options)?.1)
+}
+
+/// The offset map of `registered` over `template` through `layout` (FLAME metres) and its
+/// `[6, S, S]` training sample in working units.
+fn bake_training_sample(
+    template: &TriMesh,
+    registered: &TriMesh,
+    layout: &UvLayout,
+    options: &RegisterOptions,
+) -> anyhow::Result<(hc_geom::uv::Baked, UvMap)> {
+    let baked = bake_offset_map(
+        template,
+        registered,
+        layout,
+        &BakeOptions::square(options.map_resolution, options.map_padding),
+    )?;
+    let working = baked.map.clone().scaled(options.registration.working_scale);
+    let sample = to_training_sample(&working, options.training_size)?;
+    Ok((baked, sample))
 }
 
 /// A scan file as a mesh (its faces kept for point-to-surface) or, when it has no faces,
@@ -613,12 +739,7 @@ fn write_offset_map(
     options: &RegisterOptions,
 ) -> anyhow::Result<UvMap> {
     let r = options.map_resolution;
-    let baked = bake_offset_map(
-        template,
-        registered,
-        layout,
-        &BakeOptions::square(r, options.map_padding),
-    )?;
+    let (baked, sample) = bake_training_sample(template, registered, layout, options)?;
     let ws = options.registration.working_scale;
     // The `.npy` in mesh units (FLAME metres), the PNG in the official working units.
     write_map(dir.join("offset_map.npy"), &baked.map, ws)?;
@@ -632,8 +753,6 @@ fn write_offset_map(
         dir.join("offset_map_coverage.png"),
         &Image::new(r as u32, r as u32, 1, 8, coverage)?,
     )?;
-    let working = baked.map.clone().scaled(ws);
-    let sample = to_training_sample(&working, options.training_size)?;
     write_map(dir.join("training_sample.npy"), &sample, WORKING_UNITS)?;
     write_png(
         dir.join("offset_map_preview.png"),

@@ -42,7 +42,7 @@ pub struct SynthOptions {
 
 /// The coarse head a synthetic scan ships with as `flame.ply`. The true one is always
 /// written as `gt_flame.ply`, for evaluation.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum CoarseHeads {
     /// The model fitted to the scan and its noisy landmarks (`fit`'s defaults with

@@ -23,6 +23,18 @@ pub fn grouped_bars_png(
     values: &[Vec<f64>],
     panel_size: u32,
 ) -> hc_geom::Result<()> {
+    grouped_bars_with_intervals_png(path, values, &[], panel_size)
+}
+
+/// [`grouped_bars_png`] with a black whisker over each bar from `intervals[panel][method]`
+/// `(lo, hi)` (missing or non-finite entries draw none); each panel's scale includes its
+/// whiskers' tops.
+pub fn grouped_bars_with_intervals_png(
+    path: impl AsRef<Path>,
+    values: &[Vec<f64>],
+    intervals: &[Vec<(f64, f64)>],
+    panel_size: u32,
+) -> hc_geom::Result<()> {
     let s = panel_size.max(32) as usize;
     let panels = values.len().max(1);
     let (w, h) = (s * panels, s);
@@ -43,9 +55,11 @@ pub fn grouped_bars_png(
         for y in margin..=h - margin {
             put(x0 + margin, y, [200, 200, 200]);
         }
+        let whiskers = intervals.get(p).map_or(&[][..], Vec::as_slice);
         let top = panel
             .iter()
             .copied()
+            .chain(whiskers.iter().map(|w| w.1))
             .filter(|v| v.is_finite())
             .fold(0.0f64, f64::max);
         let n = panel.len().max(1);
@@ -60,6 +74,25 @@ pub fn grouped_bars_png(
             for x in bx0..bx1.max(bx0 + 1) {
                 for y in (h - margin).saturating_sub(height)..h - margin {
                     put(x, y, PALETTE[m % PALETTE.len()]);
+                }
+            }
+            if let Some(&(lo, hi)) = whiskers.get(m)
+                && lo.is_finite()
+                && hi.is_finite()
+            {
+                let row = |v: f64| {
+                    let rise = (v.clamp(0.0, top) / top * (h - 2 * margin) as f64).round();
+                    (h - margin).saturating_sub(rise as usize).min(h - 1)
+                };
+                let (y_hi, y_lo) = (row(hi.max(lo)), row(lo.min(hi)));
+                let xc = (bx0 + bx1) / 2;
+                for y in y_hi..=y_lo {
+                    put(xc, y, [0, 0, 0]);
+                }
+                let cap = ((bx1 - bx0) / 4).max(1);
+                for x in xc.saturating_sub(cap)..=(xc + cap).min(w - 1) {
+                    put(x, y_hi, [0, 0, 0]);
+                    put(x, y_lo, [0, 0, 0]);
                 }
             }
         }

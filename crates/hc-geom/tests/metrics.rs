@@ -1,14 +1,21 @@
 //! Sanity of the distribution metrics on constructed sets: identical sets, two draws of one
 //! distribution, a collapsed generator, disjoint sets; JSD identities; the Chamfer matrix
-//! against brute force; normalisation invariances; bad input.
+//! against brute force; normalisation invariances; bad input. The reference-set bootstrap:
+//! the identity resample reproduces the plain metrics, copies of one shape count as that
+//! shape (COV) and never neighbour each other (1-NNA), histograms add up (JSD), and
+//! percentile intervals match numpy's definition.
 
 use glam::Vec3;
 use hc_geom::TriMesh;
 use hc_geom::mesh::primitives::icosphere;
+use hc_geom::metrics::bootstrap::{
+    resampled_coverage, resampled_occupancy, select_columns, select_reference,
+};
 use hc_geom::metrics::{
-    CloudNormalization, GridBox, IndexedCloud, MetricOptions, OccupancyGrid, ReferenceSet,
-    chamfer_cd, jensen_shannon_divergence, occupancy_jsd, pairwise_chamfer, sample_clouds,
-    self_chamfer,
+    CloudNormalization, DistanceMatrix, GridBox, IndexedCloud, Interval, MetricOptions,
+    OccupancyGrid, ReferenceSet, chamfer_cd, coverage, jensen_shannon_divergence,
+    minimum_matching_distance, occupancy_jsd, one_nn_accuracy, pairwise_chamfer, resample_indices,
+    sample_clouds, self_chamfer,
 };
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
@@ -280,4 +287,153 @@ fn sampling_is_seeded_and_bad_sets_are_rejected() {
     let reference = ReferenceSet::from_clouds(clouds, options(50)).unwrap();
     assert!(reference.score_clouds(Vec::new()).is_err());
     assert!(reference.score_clouds(bad).is_err());
+}
+
+fn bootstrap_reference(meshes: &[TriMesh]) -> ReferenceSet {
+    let options = MetricOptions {
+        points: 400,
+        seed: 3,
+        normalization: CloudNormalization::Reference,
+        jsd_resolution: 16,
+    };
+    ReferenceSet::from_meshes(meshes, options).unwrap()
+}
+
+fn matrix(rows: usize, cols: usize, data: &[f64]) -> DistanceMatrix {
+    assert_eq!(data.len(), rows * cols);
+    DistanceMatrix {
+        rows,
+        cols,
+        data: data.to_vec(),
+    }
+}
+
+#[test]
+fn the_identity_resample_gives_the_plain_metrics() {
+    let reference = bootstrap_reference(&ellipsoids(6, 0.8, 1.2, 1));
+    let generated = reference
+        .measure_meshes(&ellipsoids(5, 0.7, 1.3, 2))
+        .unwrap();
+    let plain = reference.metrics(&generated).unwrap();
+    let identity: Vec<usize> = (0..6).collect();
+    let resampled = reference.resampled_metrics(&generated, &identity).unwrap();
+    assert_eq!(plain.mmd, resampled.mmd);
+    assert_eq!(plain.cov, resampled.cov);
+    assert_eq!(plain.nna, resampled.nna);
+    assert!((plain.jsd - resampled.jsd).abs() < 1e-12);
+    // And the plain metrics are what `score_meshes` reports.
+    let score = reference.score_meshes(&ellipsoids(5, 0.7, 1.3, 2)).unwrap();
+    assert_eq!(score.metrics.mmd, plain.mmd);
+    assert_eq!(score.metrics.cov, plain.cov);
+}
+
+#[test]
+fn copies_count_as_their_shape_for_mmd_and_cov() {
+    // Two generated shapes; reference shapes 0, 1, 2. Generated 0 is nearest to 0,
+    // generated 1 nearest to 2 (1 is nobody's nearest).
+    let gen_ref = matrix(2, 3, &[0.1, 0.5, 0.9, 0.8, 0.6, 0.2]);
+    assert_eq!(coverage(&gen_ref).unwrap(), 2.0 / 3.0);
+    // Resample [0, 0, 1]: shape 2 is absent, so generated 1's nearest becomes 1; every
+    // entry is covered, copies of 0 included.
+    assert_eq!(resampled_coverage(&gen_ref, &[0, 0, 1]).unwrap(), 1.0);
+    // Resample [1, 1, 2]: generated 0 now picks 1, generated 1 picks 2: all covered.
+    assert_eq!(resampled_coverage(&gen_ref, &[1, 1, 2]).unwrap(), 1.0);
+    // Resample [0, 1, 1]: generated 0 → 0, generated 1 → 1 (0.6 < 0.8): all covered.
+    assert_eq!(resampled_coverage(&gen_ref, &[0, 1, 1]).unwrap(), 1.0);
+    // Resample [0, 0, 2]: 0 and 2 covered, three entries → 1.
+    assert_eq!(resampled_coverage(&gen_ref, &[0, 0, 2]).unwrap(), 1.0);
+    // Only generated 0 and the resample [1, 1, 2] minus generated 1: one shape → 1 of 3
+    // entries when 2 is the pick of the only generated shape.
+    let one = matrix(1, 3, &[0.1, 0.5, 0.2]);
+    assert_eq!(resampled_coverage(&one, &[1, 2, 2]).unwrap(), 2.0 / 3.0);
+    assert_eq!(resampled_coverage(&one, &[1, 1, 2]).unwrap(), 1.0 / 3.0);
+    // MMD averages column minima over the entries, copies weighted by their count.
+    let cols = select_columns(&gen_ref, &[0, 0, 2]).unwrap();
+    let mmd = minimum_matching_distance(&cols).unwrap();
+    assert!((mmd - (0.1 + 0.1 + 0.2) / 3.0).abs() < 1e-15);
+}
+
+#[test]
+fn copies_are_not_each_others_leave_one_out_neighbour() {
+    // Reference shapes 0 and 1 far apart; generated shape close to 0.
+    let ref_ref = matrix(2, 2, &[0.0, 1.0, 1.0, 0.0]);
+    let gen_ref = matrix(1, 2, &[0.1, 0.9]);
+    let gen_gen = matrix(1, 1, &[0.0]);
+    let reference = select_reference(&ref_ref, &[0, 0, 1]).unwrap();
+    assert_eq!(reference.get(0, 1), f64::INFINITY);
+    assert_eq!(reference.get(0, 2), 1.0);
+    let columns = select_columns(&gen_ref, &[0, 0, 1]).unwrap();
+    // Generated: its only own-set neighbour is none (∞) > 0.1 → misclassified.
+    // Each copy of 0: own set (not its copy) at 1.0 > generated's 0.1 → misclassified.
+    // Shape 1: own set at 1.0 > generated's 0.9 → misclassified. Accuracy 0.
+    assert_eq!(
+        one_nn_accuracy(&gen_gen, &reference, &columns).unwrap(),
+        0.0
+    );
+    // Were the copies allowed to neighbour each other at 0, both would count as correct.
+    let naive = matrix(3, 3, &[0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 1.0, 1.0, 0.0]);
+    assert_eq!(one_nn_accuracy(&gen_gen, &naive, &columns).unwrap(), 0.5);
+}
+
+#[test]
+fn resampled_histograms_sum_the_copies() {
+    let grid = GridBox::unit(4).unwrap();
+    let a = OccupancyGrid::from_clouds(&[vec![Vec3::splat(-0.9), Vec3::splat(0.9)]], &grid);
+    let b = OccupancyGrid::from_clouds(&[vec![Vec3::splat(0.9)]], &grid);
+    let sum = resampled_occupancy(&[a.clone(), b.clone()], &[0, 1, 1]).unwrap();
+    assert_eq!(sum.total, 4);
+    let v_hi = grid.voxel(Vec3::splat(0.9)).unwrap();
+    let v_lo = grid.voxel(Vec3::splat(-0.9)).unwrap();
+    assert_eq!(sum.counts[&v_hi], 3);
+    assert_eq!(sum.counts[&v_lo], 1);
+    assert!(resampled_occupancy(&[a, b], &[2]).is_err());
+}
+
+#[test]
+fn resamples_are_seeded_and_in_range() {
+    let a = resample_indices(50, &mut StdRng::seed_from_u64(9));
+    let b = resample_indices(50, &mut StdRng::seed_from_u64(9));
+    assert_eq!(a, b);
+    assert_eq!(a.len(), 50);
+    assert!(a.iter().all(|&i| i < 50));
+    // With replacement: 50 draws from 50 almost surely repeat one (P(no repeat) = 50!/50⁵⁰).
+    let mut sorted = a.clone();
+    sorted.sort();
+    sorted.dedup();
+    assert!(sorted.len() < 50);
+}
+
+#[test]
+fn percentile_intervals_follow_numpys_linear_quantiles() {
+    let samples: Vec<f64> = (1..=100).rev().map(f64::from).collect();
+    let i = Interval::percentile(&samples, 0.9).unwrap();
+    // numpy.percentile(range(1, 101), [5, 95]) = [5.95, 95.05].
+    assert!((i.lo - 5.95).abs() < 1e-12, "{}", i.lo);
+    assert!((i.hi - 95.05).abs() < 1e-12, "{}", i.hi);
+    assert!((i.mean - 50.5).abs() < 1e-12);
+    // numpy.std(range(1, 101), ddof=1) = 29.011491975882016.
+    assert!((i.std - 29.011491975882016).abs() < 1e-9);
+    let zero_free = Interval::percentile(&[0.5, 1.0, 2.0], 0.5).unwrap();
+    assert!(zero_free.excludes_zero());
+    assert!(
+        !Interval::percentile(&[-1.0, 1.0], 0.9)
+            .unwrap()
+            .excludes_zero()
+    );
+    // [5.95, 95.05] and [0.75, 1.5] are apart; [40, 60] lies inside the first.
+    assert!(!i.overlaps(&zero_free) && !zero_free.overlaps(&i));
+    let inside = Interval::percentile(&[40.0, 60.0], 0.99).unwrap();
+    assert!(i.overlaps(&inside) && inside.overlaps(&i));
+    assert!(Interval::percentile(&[], 0.9).is_err());
+    assert!(Interval::percentile(&[1.0, f64::NAN], 0.9).is_err());
+    assert!(Interval::percentile(&[1.0], 1.0).is_err());
+}
+
+#[test]
+fn bad_resamples_are_rejected() {
+    let gen_ref = matrix(1, 2, &[0.1, 0.2]);
+    assert!(select_columns(&gen_ref, &[]).is_err());
+    assert!(select_columns(&gen_ref, &[2]).is_err());
+    assert!(resampled_coverage(&gen_ref, &[5]).is_err());
+    assert!(select_reference(&gen_ref, &[0]).is_err());
 }

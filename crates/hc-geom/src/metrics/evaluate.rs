@@ -3,12 +3,13 @@
 use glam::Vec3;
 use rayon::prelude::*;
 
+use super::bootstrap::resampled_metrics;
 use super::chamfer_matrix::{DistanceMatrix, IndexedCloud, pairwise_chamfer, self_chamfer};
 use super::cloud::{
     CloudNormalization, SphereFrame, normalize_clouds, reference_frame, sample_clouds,
 };
 use super::coverage::{coverage, minimum_matching_distance, one_nn_accuracy};
-use super::jsd::{GridBox, occupancy_jsd};
+use super::jsd::{GridBox, OccupancyGrid, jensen_shannon_divergence};
 use crate::error::{GeomError, Result};
 use crate::mesh::TriMesh;
 
@@ -66,7 +67,8 @@ pub struct SetScore {
 }
 
 /// A reference set prepared once (normalised clouds, their k-d trees, their pairwise
-/// Chamfer matrix, frame and grid) and scored against any number of generated sets.
+/// Chamfer matrix, frame, grid and occupancy histograms) and scored against any number of
+/// generated sets.
 #[derive(Debug)]
 pub struct ReferenceSet {
     options: MetricOptions,
@@ -75,6 +77,20 @@ pub struct ReferenceSet {
     clouds: Vec<Vec<Vec3>>,
     indexed: Vec<IndexedCloud>,
     ref_ref: DistanceMatrix,
+    /// One histogram per cloud (a bootstrap resample sums its entries').
+    occupancy: Vec<OccupancyGrid>,
+    /// All clouds' histogram.
+    occupancy_all: OccupancyGrid,
+}
+
+/// A generated set measured against a [`ReferenceSet`]: its Chamfer distances to the
+/// reference (`|S_g| × |S_r|`) and to itself (`|S_g|²`) and its occupancy histogram, from
+/// which the metrics on the whole reference or on any resample of it follow.
+#[derive(Clone, Debug)]
+pub struct GeneratedSet {
+    pub gen_ref: DistanceMatrix,
+    pub gen_gen: DistanceMatrix,
+    pub occupancy: OccupancyGrid,
 }
 
 fn index_all(clouds: &[Vec<Vec3>]) -> Result<Vec<IndexedCloud>> {
@@ -124,6 +140,12 @@ impl ReferenceSet {
         };
         let indexed = index_all(&clouds)?;
         let ref_ref = self_chamfer(&indexed)?;
+        let occupancy: Vec<OccupancyGrid> = clouds
+            .iter()
+            .map(|c| OccupancyGrid::from_clouds(std::slice::from_ref(c), &grid))
+            .collect();
+        let mut occupancy_all = OccupancyGrid::default();
+        occupancy.iter().for_each(|g| occupancy_all.add(g));
         Ok(ReferenceSet {
             options,
             frame,
@@ -131,6 +153,8 @@ impl ReferenceSet {
             clouds,
             indexed,
             ref_ref,
+            occupancy,
+            occupancy_all,
         })
     }
 
@@ -167,12 +191,32 @@ impl ReferenceSet {
     /// Score generated meshes: `options.points` samples each (seed
     /// `options.seed + 0x5EED00000001 + i`). Errors: no meshes, one that cannot be sampled.
     pub fn score_meshes(&self, meshes: &[TriMesh]) -> Result<SetScore> {
-        let seed = self.options.seed.wrapping_add(GENERATED_SEED_OFFSET);
-        self.score_clouds(sample_clouds(meshes, self.options.points, seed)?)
+        let generated = self.measure_meshes(meshes)?;
+        Ok(SetScore {
+            metrics: self.metrics(&generated)?,
+            gen_ref: generated.gen_ref,
+        })
     }
 
     /// Score generated clouds (`[M][n]`, M ≥ 1, in the same frame the reference came in).
-    pub fn score_clouds(&self, mut clouds: Vec<Vec<Vec3>>) -> Result<SetScore> {
+    pub fn score_clouds(&self, clouds: Vec<Vec<Vec3>>) -> Result<SetScore> {
+        let generated = self.measure_clouds(clouds)?;
+        Ok(SetScore {
+            metrics: self.metrics(&generated)?,
+            gen_ref: generated.gen_ref,
+        })
+    }
+
+    /// Generated meshes measured against the reference, sampled as [`Self::score_meshes`]
+    /// samples them.
+    pub fn measure_meshes(&self, meshes: &[TriMesh]) -> Result<GeneratedSet> {
+        let seed = self.options.seed.wrapping_add(GENERATED_SEED_OFFSET);
+        self.measure_clouds(sample_clouds(meshes, self.options.points, seed)?)
+    }
+
+    /// Generated clouds (`[M][n]`, M ≥ 1, in the frame the reference came in) measured
+    /// against the reference: normalised, indexed, their Chamfer matrices and histogram.
+    pub fn measure_clouds(&self, mut clouds: Vec<Vec<Vec3>>) -> Result<GeneratedSet> {
         if clouds.is_empty() {
             return Err(GeomError::InvalidArgument(
                 "a generated set needs at least one cloud".into(),
@@ -180,14 +224,38 @@ impl ReferenceSet {
         }
         normalize_clouds(&mut clouds, self.options.normalization, self.frame)?;
         let indexed = index_all(&clouds)?;
-        let gen_ref = pairwise_chamfer(&indexed, &self.indexed)?;
-        let gen_gen = self_chamfer(&indexed)?;
-        let metrics = SetMetrics {
-            mmd: minimum_matching_distance(&gen_ref)?,
-            cov: coverage(&gen_ref)?,
-            nna: one_nn_accuracy(&gen_gen, &self.ref_ref, &gen_ref)?,
-            jsd: occupancy_jsd(&clouds, &self.clouds, &self.grid)?,
-        };
-        Ok(SetScore { metrics, gen_ref })
+        Ok(GeneratedSet {
+            gen_ref: pairwise_chamfer(&indexed, &self.indexed)?,
+            gen_gen: self_chamfer(&indexed)?,
+            occupancy: OccupancyGrid::from_clouds(&clouds, &self.grid),
+        })
+    }
+
+    /// The four metrics of `generated` against the whole reference.
+    pub fn metrics(&self, generated: &GeneratedSet) -> Result<SetMetrics> {
+        let g = generated;
+        Ok(SetMetrics {
+            mmd: minimum_matching_distance(&g.gen_ref)?,
+            cov: coverage(&g.gen_ref)?,
+            nna: one_nn_accuracy(&g.gen_gen, &self.ref_ref, &g.gen_ref)?,
+            jsd: jensen_shannon_divergence(&g.occupancy, &self.occupancy_all)?,
+        })
+    }
+
+    /// The four metrics of `generated` against one resample of the reference (indices
+    /// into it, drawn with replacement: [`super::bootstrap`]).
+    pub fn resampled_metrics(
+        &self,
+        generated: &GeneratedSet,
+        resample: &[usize],
+    ) -> Result<SetMetrics> {
+        resampled_metrics(
+            &generated.gen_ref,
+            &generated.gen_gen,
+            &self.ref_ref,
+            &generated.occupancy,
+            &self.occupancy,
+            resample,
+        )
     }
 }

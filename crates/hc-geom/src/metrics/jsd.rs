@@ -92,6 +92,14 @@ impl OccupancyGrid {
         }
         out
     }
+
+    /// Add `other`'s counts to these.
+    pub fn add(&mut self, other: &OccupancyGrid) {
+        for (&v, &c) in &other.counts {
+            *self.counts.entry(v).or_insert(0) += c;
+        }
+        self.total += other.total;
+    }
 }
 
 /// `JSD(P ‖ Q) = H((P + Q)/2) − (H(P) + H(Q))/2` in bits (base-2 entropies, as PointFlow's

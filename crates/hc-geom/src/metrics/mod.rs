@@ -12,9 +12,12 @@
 //! * [`surface_error`]: one result surface against a reference: accuracy (result →
 //!   reference), completeness (reference → result) and normal angles; scan → result
 //!   distances over the covered region when there is no reference.
+//! * [`bootstrap`]: the same metrics on resamples of the reference set, and percentile
+//!   intervals of them.
 //! * [`evaluate`]: a [`ReferenceSet`] built once (its clouds, indices and self-distances)
 //!   that scores any number of generated sets.
 
+pub mod bootstrap;
 pub mod chamfer_matrix;
 pub mod cloud;
 pub mod coverage;
@@ -22,6 +25,7 @@ pub mod evaluate;
 pub mod jsd;
 pub mod surface_error;
 
+pub use bootstrap::{Interval, resample_indices, resampled_metrics};
 pub use chamfer_matrix::{
     DistanceMatrix, IndexedCloud, chamfer_cd, pairwise_chamfer, self_chamfer,
 };
@@ -29,7 +33,7 @@ pub use cloud::{
     CloudNormalization, SphereFrame, normalize_clouds, reference_frame, sample_clouds,
 };
 pub use coverage::{coverage, minimum_matching_distance, one_nn_accuracy};
-pub use evaluate::{MetricOptions, ReferenceSet, SetMetrics, SetScore};
+pub use evaluate::{GeneratedSet, MetricOptions, ReferenceSet, SetMetrics, SetScore};
 pub use jsd::{GridBox, OccupancyGrid, jensen_shannon_divergence, occupancy_jsd};
 pub use surface_error::{
     CoveredDistance, DistanceStats, ReferenceSurface, TwoWayError, covered_scan_distance,
