@@ -23,7 +23,7 @@ pub enum BenchCommand {
 /// Settings presets of `bench table1`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum Table1Profile {
-    /// The protocol sized for 2 CPU cores (about 90 minutes).
+    /// The protocol sized for 2 CPU cores (the coarse procedural head, 16 + 12 subjects).
     Cpu,
     /// A few heads and steps of everything (minutes; checks the plumbing, not the claim).
     Tiny,
@@ -41,7 +41,7 @@ pub struct Table1Args {
     /// Settings preset; the flags below override it.
     #[arg(long, value_enum, default_value = "cpu")]
     pub profile: Table1Profile,
-    /// The head model (default: the profile's; `ict` for cpu).
+    /// The head model (default: the profile's, `procedural-coarse`).
     #[arg(long)]
     pub model: Option<HeadModelSpec>,
     /// Training subjects (one neutral scan each).
@@ -50,6 +50,9 @@ pub struct Table1Args {
     /// Held-out reference subjects (at least 2).
     #[arg(long)]
     pub reference_subjects: Option<usize>,
+    /// Pixel pitch of the virtual scanner, millimetres (the scans' density).
+    #[arg(long)]
+    pub scan_pixel_mm: Option<f32>,
     /// Uniform Butterfly levels of the ground truth and the registration template.
     #[arg(long)]
     pub dense_levels: Option<u32>,
@@ -147,6 +150,7 @@ impl Table1Args {
         set(&mut o.model, &self.model);
         set(&mut o.train_subjects, &self.train_subjects);
         set(&mut o.reference_subjects, &self.reference_subjects);
+        set(&mut o.scan_pixel_mm, &self.scan_pixel_mm);
         set(&mut o.dense_levels, &self.dense_levels);
         set(&mut o.stage1_iterations, &self.stage1_iterations);
         set(&mut o.stage2_iterations, &self.stage2_iterations);

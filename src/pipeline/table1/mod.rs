@@ -71,7 +71,7 @@ impl GanSettings {
     /// What the CPU profile trains: a narrow config-F network.
     pub fn cpu() -> Self {
         GanSettings {
-            kimg: 8.0,
+            kimg: 4.0,
             batch: 8,
             latent: 64,
             mapping_layers: 2,
@@ -118,6 +118,8 @@ pub struct Table1Options {
     pub train_subjects: usize,
     /// Held-out reference subjects (≥ 2; the paper: the NPHM test split).
     pub reference_subjects: usize,
+    /// Pixel pitch of the virtual scanner, millimetres (0.2–20): the scans' density.
+    pub scan_pixel_mm: f32,
     /// Uniform Butterfly levels from the coarse head to the dense ground truth and to the
     /// registration template (one value keeps the ground-truth control's topology equal).
     pub dense_levels: u32,
@@ -150,20 +152,24 @@ pub struct Table1Options {
 }
 
 impl Table1Options {
-    /// The profile that runs on 2 CPU cores in about 90 minutes.
+    /// The profile sized for 2 CPU cores: the coarse procedural head (1,094 vertices, one
+    /// Butterfly level to 4,342) and 3 mm scans, so that fitting, registering and training
+    /// fit in well under 90 minutes. `--model ict` runs the same protocol on the
+    /// realistic head (98K dense vertices at one level: several minutes per scan).
     pub fn cpu() -> Self {
         Table1Options {
-            model: HeadModelSpec::default(),
-            train_subjects: 32,
-            reference_subjects: 24,
+            model: HeadModelSpec::Procedural { coarse: true },
+            train_subjects: 16,
+            reference_subjects: 12,
+            scan_pixel_mm: 3.0,
             dense_levels: 1,
-            stage1_iterations: 300,
-            stage2_iterations: 200,
+            stage1_iterations: 150,
+            stage2_iterations: 100,
             coarse: CoarseHeads::Fitted { iterations: 100 },
             map_resolution: 128,
             gan_resolution: 32,
             gan: GanSettings::cpu(),
-            samples: 24,
+            samples: 12,
             eval_points: 10_000,
             jsd_resolution: 64,
             resamples: 1000,
@@ -180,6 +186,7 @@ impl Table1Options {
             model: HeadModelSpec::Procedural { coarse: true },
             train_subjects: 3,
             reference_subjects: 2,
+            scan_pixel_mm: 3.0,
             dense_levels: 1,
             stage1_iterations: 4,
             stage2_iterations: 4,
@@ -247,6 +254,9 @@ impl Table1Options {
         if self.resamples > 100_000 {
             return OptionOutOfRange::err("resamples", "at most 100000", self.resamples);
         }
+        if !(self.scan_pixel_mm.is_finite() && (0.2..=20.0).contains(&self.scan_pixel_mm)) {
+            return OptionOutOfRange::err("scan_pixel_mm", "in 0.2..=20", self.scan_pixel_mm);
+        }
         if !(1..=3).contains(&self.dense_levels) {
             return OptionOutOfRange::err("dense_levels", "in 1..=3", self.dense_levels);
         }
@@ -295,7 +305,7 @@ impl Table1Options {
             out,
             seed,
             expressions: 1,
-            pixel_mm: 1.5,
+            pixel_mm: self.scan_pixel_mm,
             noise_mm: 0.2,
             dense_levels: self.dense_levels,
             model: self.model.clone(),

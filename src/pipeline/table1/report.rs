@@ -6,6 +6,7 @@ use std::path::Path;
 use anyhow::Context;
 use burn::tensor::Device;
 use hc_gan::dataset::MapDataset;
+use hc_gan::latent::nearest_by_l2;
 use hc_geom::io::{write_atomic, write_png};
 use hc_geom::metrics::Interval;
 use serde::Serialize;
@@ -214,35 +215,30 @@ pub struct FigureInputs<'a> {
 #[derive(Debug, Serialize)]
 struct NearestTraining {
     sample: usize,
-    /// Index of the nearest training map (L2 over every texel and channel).
+    /// Index of the nearest training map (file-name order).
     training: usize,
-    /// Its RMS distance, working units.
-    rms: f64,
+    /// Its L2 distance over the scalp half (channels 3..6, working units), HeadCraft
+    /// Fig. 4's comparison.
+    distance: f64,
 }
 
-/// The nearest-neighbour RMS distances, and for context the training maps' own.
+/// The samples' nearest training maps, and for scale the training maps' own spacing.
 #[derive(Debug, Serialize)]
 struct Memorisation {
     samples: Vec<NearestTraining>,
-    /// Median over training maps of the RMS distance to the nearest other training map.
-    training_median_rms: f64,
+    /// Median over training maps of the distance to the nearest *other* training map.
+    training_median_distance: f64,
 }
 
-fn rms(a: &[f64], b: &[f64]) -> f64 {
-    (a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>() / a.len().max(1) as f64).sqrt()
-}
+/// Channels compared: the scalp half of the 6-channel layout.
+const SCALP: std::ops::Range<usize> = 3..6;
 
 /// `samples.png` (rows: GAN head | PCA head on the same identity, front and side) and
 /// `nearest_training.png` (rows: GAN head | the nearest training map on the same identity)
 /// with `nearest_training.json`, into `dir`.
 pub fn write_figures(dir: &Path, f: &FigureInputs) -> anyhow::Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let n = f
-        .ours
-        .detailed
-        .len()
-        .min(f.pca.detailed.len())
-        .min(FIGURE_ROWS);
+    let n = f.ours.detailed.len().min(f.pca.detailed.len()).min(FIGURE_ROWS);
     let pairs: Vec<_> = (0..n)
         .map(|i| (&f.ours.detailed[i], &f.pca.detailed[i]))
         .collect();
@@ -258,32 +254,31 @@ pub fn write_figures(dir: &Path, f: &FigureInputs) -> anyhow::Result<()> {
             f.training.normalization.denormalize(&mut m, hw).map(|()| m)
         })
         .collect::<hc_gan::Result<Vec<_>>>()?;
-    let nearest_of = |map: &[f64], skip: Option<usize>| {
-        training
-            .iter()
-            .enumerate()
-            .filter(|(j, _)| Some(*j) != skip)
-            .map(|(j, t)| (j, rms(map, t)))
-            .min_by(|a, b| a.1.total_cmp(&b.1))
-    };
-    let samples: Vec<NearestTraining> = f
+    let samples = f
         .ours_maps
         .iter()
         .enumerate()
-        .filter_map(|(i, m)| {
-            nearest_of(m, None).map(|(j, d)| NearestTraining {
+        .map(|(i, m)| {
+            let (j, d) = nearest_by_l2(m, &training, hw, SCALP)?;
+            Ok(NearestTraining {
                 sample: i,
                 training: j,
-                rms: d,
+                distance: d,
             })
         })
-        .collect();
-    let mut own: Vec<f64> = (0..training.len())
-        .filter_map(|j| nearest_of(&training[j], Some(j)).map(|(_, d)| d))
-        .collect();
+        .collect::<hc_gan::Result<Vec<_>>>()?;
+    let mut own = (0..training.len())
+        .map(|j| {
+            let others: Vec<Vec<f64>> = (0..training.len())
+                .filter(|&k| k != j)
+                .map(|k| training[k].clone())
+                .collect();
+            nearest_by_l2(&training[j], &others, hw, SCALP).map(|(_, d)| d)
+        })
+        .collect::<hc_gan::Result<Vec<_>>>()?;
     own.sort_by(f64::total_cmp);
     let memorisation = Memorisation {
-        training_median_rms: own.get(own.len() / 2).copied().unwrap_or(f64::NAN),
+        training_median_distance: own.get(own.len() / 2).copied().unwrap_or(f64::NAN),
         samples,
     };
     write_atomic(
