@@ -69,8 +69,8 @@ fn run_ok(args: &[String]) -> std::process::Output {
 }
 
 fn spawn(args: &[String]) -> Child {
-    Command::new(env!("CARGO_BIN_EXE_headcraft"))
-        .args(args)
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    common::headcraft_command(&args)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()

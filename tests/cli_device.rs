@@ -2,13 +2,13 @@
 //! variable and the fix, before the command reads or writes anything.
 
 mod common;
-use common::{assert_clean_failure, s};
+use common::{assert_clean_failure, headcraft_command, s};
 
-use std::process::{Command, Output};
+use std::process::Output;
 
 fn headcraft_env(args: &[&str], device_env: Option<&str>) -> Output {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_headcraft"));
-    c.args(args).env_remove("HEADCRAFT_DEVICE");
+    let mut c = headcraft_command(args);
+    c.env_remove("HEADCRAFT_DEVICE");
     if let Some(v) = device_env {
         c.env("HEADCRAFT_DEVICE", v);
     }

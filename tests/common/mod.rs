@@ -5,10 +5,31 @@
 use std::path::Path;
 use std::process::{Command, Output};
 
-/// Run the `headcraft` binary built for these tests.
+/// A value of cubecl's `CUBECL_WGPU_DEFAULT_DEVICE` that names no adapter. Under it, starting
+/// the wgpu runtime on wgpu's default adapter fails at once: that runtime is what burn's
+/// `Device::default()` means in a build with the GPU backend, and no command may fall back to
+/// it (`--device wgpu` opens its adapter by kind, so it is unaffected). In a build without the
+/// GPU backend the variable has no effect.
+pub const NO_DEFAULT_GPU: (&str, &str) =
+    ("CUBECL_WGPU_DEFAULT_DEVICE", "no-default-gpu-for-headcraft");
+
+/// The `headcraft` binary built for these tests, with [`NO_DEFAULT_GPU`] set.
+///
+/// Where `XDG_RUNTIME_DIR` is unset (containers, CI), it is set to the temporary folder:
+/// listing wgpu's adapters loads libwayland-client, which otherwise prints a line of its own
+/// to stderr, and the tests count the lines of headcraft's errors.
+pub fn headcraft_command(args: &[&str]) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_headcraft"));
+    c.args(args).env(NO_DEFAULT_GPU.0, NO_DEFAULT_GPU.1);
+    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+        c.env("XDG_RUNTIME_DIR", std::env::temp_dir());
+    }
+    c
+}
+
+/// Run the `headcraft` binary built for these tests (with [`NO_DEFAULT_GPU`] set).
 pub fn headcraft(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_headcraft"))
-        .args(args)
+    headcraft_command(args)
         .output()
         .expect("the headcraft binary runs")
 }

@@ -271,6 +271,60 @@ fn divergence_stops_with_an_error_and_keeps_the_last_checkpoint() {
     checkpoint::resume(dir.path(), &device).unwrap();
 }
 
+/// A value of cubecl's `CUBECL_WGPU_DEFAULT_DEVICE` that names no adapter: with it, starting
+/// the wgpu runtime on the default adapter (burn's `Device::default()` in a build with the GPU
+/// backend) fails at once, while making such a device value and running on any other device
+/// stay fine. In a build without the GPU backend the variable has no effect.
+const NO_DEFAULT_GPU: &str = "no-default-gpu-for-a-cpu-run";
+
+/// Training, a checkpoint, resuming (weights and both optimisers' states) and steps after
+/// it, and loading the generator and discriminator for use, on the CPU device given, never
+/// start the GPU runtime. Runs itself again as a child process with [`NO_DEFAULT_GPU`] set,
+/// since cubecl reads the variable when it starts a runtime.
+#[test]
+fn a_cpu_run_and_its_resume_never_start_the_gpu_runtime() {
+    const NAME: &str = "a_cpu_run_and_its_resume_never_start_the_gpu_runtime";
+    const VAR: &str = "CUBECL_WGPU_DEFAULT_DEVICE";
+    if std::env::var(VAR).as_deref() != Ok(NO_DEFAULT_GPU) {
+        let child = std::process::Command::new(std::env::current_exe().unwrap())
+            .args(["--exact", NAME, "--test-threads=1"])
+            .env(VAR, NO_DEFAULT_GPU)
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&child.stdout);
+        assert!(
+            child.status.success(),
+            "under {VAR}={NO_DEFAULT_GPU}:\n{stdout}\n{}",
+            String::from_utf8_lossy(&child.stderr)
+        );
+        // The child ran the body (a filter matching nothing would pass as well).
+        assert!(stdout.contains("1 passed"), "{stdout}");
+        return;
+    }
+    let device = Device::flex().autodiff();
+    let data = MapDataset::from_raw(blobs(16, 9), 1, RES).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let config = tiny_config(13).with_kimg(0.016).with_checkpoint_every(1);
+    let t = train_on(
+        config.clone(),
+        &data,
+        dir.path(),
+        false,
+        &device,
+        &mut |_| {},
+    )
+    .unwrap();
+    assert_eq!(t.step, 2);
+    let longer = config.with_kimg(0.032);
+    checkpoint::save_config(dir.path(), &longer).unwrap();
+    let t = train_on(longer, &data, dir.path(), true, &device, &mut |_| {}).unwrap();
+    assert_eq!(t.step, 4);
+    let (g, _) = checkpoint::load_generator(dir.path(), &device).unwrap();
+    checkpoint::load_discriminator(dir.path(), &device).unwrap();
+    let maps = to_f64_vec(sample(&g.valid(), 2, 1.0, 0, &Device::flex())).unwrap();
+    assert!(maps.iter().all(|v| v.is_finite()));
+}
+
 #[test]
 fn generate_writes_denormalised_maps() {
     let device = Device::flex().autodiff();

@@ -2,6 +2,7 @@
 
 pub mod config;
 pub mod ema;
+mod optimizer;
 pub mod trainer;
 
 pub use config::TrainConfig;

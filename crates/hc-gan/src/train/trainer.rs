@@ -2,6 +2,8 @@
 
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+
+use super::optimizer::module_optimizer;
 use burn::tensor::{Device, Tensor};
 
 use super::config::TrainConfig;
@@ -64,13 +66,15 @@ fn g_interval(config: &TrainConfig) -> Option<u64> {
     (config.pl_weight > 0.0).then_some(config.pl_interval)
 }
 
-fn adam(config: &TrainConfig, lazy_interval: Option<u64>) -> ModuleOptimizer {
+/// Adam whose states a resume restores on `device` (see [`module_optimizer`]).
+fn adam(config: &TrainConfig, lazy_interval: Option<u64>, device: &Device) -> ModuleOptimizer {
     let ratio = lazy_ratio(config, lazy_interval);
-    AdamConfig::new()
+    let adam = AdamConfig::new()
         .with_beta_1(config.beta1.powf(ratio) as f32)
         .with_beta_2(config.beta2.powf(ratio) as f32)
         .with_epsilon(config.adam_eps as f32)
-        .init()
+        .build();
+    module_optimizer(adam, device)
 }
 
 fn scalar(t: Tensor<1>, what: &str, step: u64, threshold: f64) -> Result<f64> {
@@ -99,8 +103,8 @@ impl Trainer {
         let g = Generator::new(&config.generator, config.seed, device)?;
         let d = Discriminator::new(&config.discriminator, config.seed.wrapping_add(1), device)?;
         let g_ema = g.clone();
-        let opt_g = adam(&config, g_interval(&config));
-        let opt_d = adam(&config, Some(config.r1_interval));
+        let opt_g = adam(&config, g_interval(&config), device);
+        let opt_d = adam(&config, Some(config.r1_interval), device);
         Ok(Trainer {
             config,
             g,
