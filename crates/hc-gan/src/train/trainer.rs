@@ -2,12 +2,11 @@
 
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
-
-use super::optimizer::module_optimizer;
 use burn::tensor::{Device, Tensor};
 
 use super::config::TrainConfig;
 use super::ema::update_ema;
+use super::optimizer::module_optimizer;
 use crate::discriminator::Discriminator;
 use crate::error::{GanError, Result};
 use crate::generator::Generator;
