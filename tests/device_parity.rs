@@ -14,6 +14,7 @@ use common::write_maps;
 
 use std::path::Path;
 
+use burn::module::Module;
 use burn::tensor::{DType, Device, Tensor};
 use glam::{Vec2, Vec3};
 use hc_geom::TriMesh;
@@ -55,13 +56,24 @@ fn max_rel(a: &[f64], b: &[f64]) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// `max |a − b|`.
+fn max_abs(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}
+
 fn assert_close(what: &str, cpu: &[f64], gpu: &[f64], tol: f64) {
     assert!(
         cpu.iter().chain(gpu).all(|v| v.is_finite()),
         "{what}: non-finite values"
     );
     let d = max_rel(cpu, gpu);
-    eprintln!("{what:48} max rel diff {d:.2e} (tolerance {tol:.0e})");
+    eprintln!(
+        "{what:48} max rel diff {d:.2e} (tolerance {tol:.0e}), max abs diff {:.2e}",
+        max_abs(cpu, gpu)
+    );
     assert!(
         d <= tol,
         "{what}: cpu and wgpu differ by {d:.3e} > {tol:.0e}"
@@ -264,17 +276,98 @@ fn one_registration_iteration_matches_the_cpu() {
     );
 }
 
-/// 16², 3 channels, z = w = 16, two mapping layers, 16 feature maps: small enough for a
-/// software adapter.
+/// 8², 3 channels, z = w = 16, two mapping layers, 8 feature maps: the fewest layer shapes
+/// that still hold every kind of layer (a software adapter compiles and tunes kernels per
+/// shape, which dominates these tests' time).
 fn tiny_generator() -> hc_gan::GeneratorConfig {
+    tiny_generator_with(3)
+}
+
+fn tiny_generator_with(channels: usize) -> hc_gan::GeneratorConfig {
     hc_gan::GeneratorConfig::new()
         .with_z_dim(16)
         .with_w_dim(16)
         .with_mapping_layers(2)
-        .with_resolution(16)
-        .with_channels(3)
-        .with_channel_base(256)
-        .with_channel_max(16)
+        .with_resolution(8)
+        .with_channels(channels)
+        .with_channel_base(64)
+        .with_channel_max(8)
+}
+
+/// Every parameter of a module, flattened, for comparing weights across devices.
+fn weights<M: Module>(m: &M) -> Vec<f64> {
+    use burn::module::{ModuleVisitor, Param};
+    #[derive(Default)]
+    struct All(Vec<f64>);
+    impl ModuleVisitor for All {
+        fn visit_float<const D: usize>(&mut self, p: &Param<Tensor<D>>) {
+            self.0.extend(tensor_to_f64(p.val()).unwrap());
+        }
+    }
+    let mut all = All::default();
+    m.visit(&mut all);
+    all.0
+}
+
+/// The networks alone, before any step: G's maps (constant and random noise, with and
+/// without autodiff) and D's logits, for one-channel maps (headcraft's displacement maps)
+/// and three-channel ones, so that a training-step mismatch can be placed.
+#[test]
+fn the_generator_and_discriminator_forwards_match_the_cpu() {
+    use hc_gan::layers::NoiseMode;
+    use hc_gan::{Discriminator, Generator};
+    use rand::SeedableRng;
+    let Some((cpu, gpu)) = devices() else { return };
+    let mut checks = Vec::new();
+    for channels in [1, 3] {
+        let config = tiny_generator_with(channels);
+        let r = config.resolution;
+        let run = |dev: &Device| {
+            let g = Generator::new(&config, 2, dev).unwrap();
+            let z: Vec<f64> = (0..2 * 16)
+                .map(|i| ((i * 13) % 7) as f64 / 3.5 - 1.0)
+                .collect();
+            let z = floats_to_tensor(z, [2, 16], dev, DType::F32);
+            let mut outs = Vec::new();
+            for noise in [NoiseMode::Const, NoiseMode::Random] {
+                let mut rng = rand::rngs::StdRng::seed_from_u64(4);
+                let maps = g.forward(z.clone(), 1.0, noise, &mut rng);
+                outs.push(tensor_to_f64(maps).unwrap());
+                let mut rng = rand::rngs::StdRng::seed_from_u64(4);
+                let maps = g.valid().forward(z.clone().inner(), 1.0, noise, &mut rng);
+                outs.push(tensor_to_f64(Tensor::from_inner(maps)).unwrap());
+            }
+            let d_config = hc_gan::train::TrainConfig::for_generator(config.clone()).discriminator;
+            let d = Discriminator::new(&d_config, 3, dev).unwrap();
+            let img: Vec<f64> = (0..2 * channels * r * r)
+                .map(|i| ((i * 7) % 11) as f64 / 5.5 - 1.0)
+                .collect();
+            let img = floats_to_tensor(img, [2, channels, r, r], dev, DType::F32);
+            outs.push(tensor_to_f64(d.forward(img).unwrap()).unwrap());
+            outs
+        };
+        let (c, g) = (run(&cpu), run(&gpu));
+        let names = [
+            "G forward, constant noise",
+            "G forward, constant noise, no autodiff",
+            "G forward, random noise",
+            "G forward, random noise, no autodiff",
+            "D forward",
+        ];
+        for (name, (c, g)) in names.iter().zip(c.into_iter().zip(g)) {
+            checks.push((format!("{channels} channel(s): {name}"), c, g));
+        }
+    }
+    for (what, c, g) in &checks {
+        eprintln!(
+            "{what:48} max rel diff {:.2e}, max abs diff {:.2e}",
+            max_rel(c, g),
+            max_abs(c, g)
+        );
+    }
+    for (what, c, g) in &checks {
+        assert_close(what, c, g, 1e-4);
+    }
 }
 
 #[test]
@@ -284,27 +377,51 @@ fn one_training_step_with_r1_and_path_length_matches_the_cpu() {
     use rand::SeedableRng;
     let Some((cpu, gpu)) = devices() else { return };
     let g = tiny_generator();
+    let r = g.resolution;
     // R1 and path-length regularisation both on the first step.
     let config = TrainConfig::for_generator(g)
-        .with_batch(4)
+        .with_batch(2)
         .with_r1_interval(1)
         .with_pl_interval(1)
         .with_seed(5);
+    // The losses and weights after the D step, after the G step and the EMA samples.
     let run = |dev: &Device| {
         let mut t = Trainer::new(config.clone(), dev).unwrap();
         let mut rng = rand::rngs::StdRng::seed_from_u64(9);
-        let reals: Tensor<4> = normal_tensor(&mut rng, [4, 3, 16, 16], dev);
-        let s = t.step(reals).unwrap();
-        let losses = vec![s.d_loss, s.g_loss, s.r1.unwrap(), s.pl.unwrap()];
+        let reals: Tensor<4> = normal_tensor(&mut rng, [2, 3, r, r], dev);
+        let (d_loss, r1) = t.d_step(reals, true).unwrap();
+        let d = weights(&t.d);
+        let (g_loss, pl) = t.g_step(true).unwrap();
+        let g = weights(&t.g);
+        let losses = vec![d_loss, r1.unwrap(), g_loss, pl.unwrap()];
         let sample = hc_gan::rng::to_f64_vec(t.sample(2, 1.0, 3)).unwrap();
-        (losses, sample)
+        (losses, d, g, sample)
     };
-    let (lc, sc) = run(&cpu);
-    let (lg, sg) = run(&gpu);
-    for (i, name) in ["D loss", "G loss", "R1", "path length"].iter().enumerate() {
-        assert_close(&format!("train step: {name}"), &lc[i..=i], &lg[i..=i], 1e-3);
+    let (lc, dc, gc, sc) = run(&cpu);
+    let (lg, dg, gg, sg) = run(&gpu);
+    // Every figure first, then the verdict, so that one run shows where the devices part.
+    // The D weights differ most: Adam's first step moves a weight by about `lr · g / |g|`,
+    // so a gradient at f32 rounding level (zero on one device, not on the other) moves its
+    // weight by up to `lr` on one side only.
+    let checks = [
+        ("train step: D loss (with R1)", &lc[0..1], &lg[0..1]),
+        ("train step: R1", &lc[1..2], &lg[1..2]),
+        ("train step: D weights after the D step", &dc, &dg),
+        ("train step: G loss", &lc[2..3], &lg[2..3]),
+        ("train step: path length", &lc[3..4], &lg[3..4]),
+        ("train step: G weights after the G step", &gc, &gg),
+        ("train step: EMA samples after the step", &sc, &sg),
+    ];
+    for (what, c, g) in checks {
+        eprintln!(
+            "{what:48} max rel diff {:.2e}, max abs diff {:.2e}",
+            max_rel(c, g),
+            max_abs(c, g)
+        );
     }
-    assert_close("train step: EMA samples after the step", &sc, &sg, 1e-3);
+    for (what, c, g) in checks {
+        assert_close(what, c, g, 1e-3);
+    }
 }
 
 #[test]
@@ -315,10 +432,10 @@ fn two_inversion_steps_match_the_cpu() {
     let config = tiny_generator();
     let run = |dev: &Device| {
         let g = Generator::new(&config, 2, dev).unwrap();
-        let target: Vec<f64> = (0..3 * 16 * 16)
+        let target: Vec<f64> = (0..3 * 8 * 8)
             .map(|i| ((i * 31) % 17) as f64 / 17.0 - 0.5)
             .collect();
-        let target = floats_to_tensor(target, [1, 3, 16, 16], dev, DType::F32);
+        let target = floats_to_tensor(target, [1, 3, 8, 8], dev, DType::F32);
         let cfg = ProjectConfig {
             steps: 2,
             w_avg_samples: 64,
