@@ -238,7 +238,12 @@ const SCALP: std::ops::Range<usize> = 3..6;
 /// with `nearest_training.json`, into `dir`.
 pub fn write_figures(dir: &Path, f: &FigureInputs) -> anyhow::Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let n = f.ours.detailed.len().min(f.pca.detailed.len()).min(FIGURE_ROWS);
+    let n = f
+        .ours
+        .detailed
+        .len()
+        .min(f.pca.detailed.len())
+        .min(FIGURE_ROWS);
     let pairs: Vec<_> = (0..n)
         .map(|i| (&f.ours.detailed[i], &f.pca.detailed[i]))
         .collect();
