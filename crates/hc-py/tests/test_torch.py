@@ -106,7 +106,8 @@ def test_value_and_both_gradients_match_brute_force(name):
     torch.testing.assert_close(v, rv, rtol=1e-10, atol=1e-12)
     torch.testing.assert_close(gx, rgx, rtol=1e-9, atol=1e-12)
     torch.testing.assert_close(gy, rgy, rtol=1e-9, atol=1e-12)
-    assert gx.abs().sum() > 0 or name == "y_to_x_sum" or "mask" in name
+    # Each direction moves both clouds (sources and their nearest targets).
+    assert gx.abs().sum() > 0 and gy.abs().sum() > 0
 
 
 def test_float32_matches_brute_force():
