@@ -178,6 +178,10 @@ def check_agrees(name, result, reference, grads):
                 sys.exit(f"{name}: gradient w.r.t. {side} differs on {bad.sum()} rows")
 
 
+def runs(n):
+    return f"{n} run" if n == 1 else f"{n} runs"
+
+
 def machine_line():
     cpu = platform.processor() or platform.machine()
     try:
@@ -197,6 +201,8 @@ def main():
     parser.add_argument("--sizes", type=int, nargs="+", default=[10_000, 100_000])
     parser.add_argument("--brute-max", type=int, default=100_000,
                         help="largest size the torch brute force runs at")
+    parser.add_argument("--brute-impls", nargs="*", choices=["cdist", "mm"],
+                        default=["cdist", "mm"], help="which torch brute forces to run")
     parser.add_argument("--chunk", type=int, default=1024, help="rows per brute-force chunk")
     parser.add_argument("--quiet-wait", type=float, default=0.0,
                         help="before each timed run wait up to this many seconds for the "
@@ -213,8 +219,8 @@ def main():
     command = "python " + " ".join([os.path.relpath(__file__)] + sys.argv[1:])
     date = datetime.date.today().isoformat()
     print(f"`{command}` on {machine_line()}; {versions}; {date}. Float32 clouds, value and "
-          f"both gradients; median of {args.repeats} runs after a warm-up ({args.brute_repeats} "
-          f"runs, no warm-up, for brute force).")
+          f"both gradients; median of {runs(args.repeats)} after a warm-up "
+          f"({runs(args.brute_repeats)}, no warm-up, for brute force).")
     if torch is None:
         print("\ntorch is not installed: the torch rows are skipped.")
     print()
@@ -232,7 +238,7 @@ def main():
                             lambda: ckdtree_torch_chamfer(torch, x, y), args.repeats, 1, True))
         methods.append(("cKDTree + numpy", lambda: scipy_numpy_chamfer(x, y), args.repeats, 1, True))
         if torch is not None and n <= args.brute_max:
-            for impl in ("cdist", "mm"):
+            for impl in args.brute_impls:
                 methods.append((f"torch brute force ({impl})",
                                 lambda impl=impl: brute_torch_chamfer(torch, x, y, args.chunk, impl),
                                 args.brute_repeats, 0, False))
