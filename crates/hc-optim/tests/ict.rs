@@ -318,7 +318,7 @@ fn the_full_model_on_disk_agrees_with_the_embedded_subset() {
 }
 
 #[test]
-fn a_bald_model_scan_is_fitted_back_to_about_a_millimetre_on_the_face() {
+fn a_bald_model_scan_is_fitted_back_to_half_a_millimetre_on_the_face() {
     let dev = device();
     let model = IctModel::embedded(IctConfig::default(), &dev).unwrap();
     let dims = model.dims();
@@ -373,9 +373,40 @@ fn a_bald_model_scan_is_fitted_back_to_about_a_millimetre_on_the_face() {
         .sum::<f64>()
         / face.len() as f64)
         .sqrt();
-    // Measured 0.64 mm with the default schedule (the goal is 0.5 mm).
+    // The goal is 0.5 mm; measured 0.37 mm with the blendshape weights bounded to [0, 1]
+    // (0.64 mm unbounded, where identity and negative weights trade off).
     eprintln!("ICT fit: face vertex RMS {:.3} mm", rms * 1e3);
-    assert!(rms < 1.0e-3, "face vertex RMS {:.3} mm", rms * 1e3);
+    assert!(rms < 0.5e-3, "face vertex RMS {:.3} mm", rms * 1e3);
+    assert!(
+        fit.params
+            .expression
+            .iter()
+            .all(|w| (0.0..=1.0).contains(w)),
+        "blendshape weights outside [0, 1]: {:?}",
+        fit.params.expression
+    );
+    // The pose: the global joint's axis-angle and the translation (with landmarks the fit
+    // runs in the scan's frame up to scale 1, so they compare directly).
+    let angle = {
+        let q = |a: &[f64]| {
+            let v = glam::DVec3::new(a[0], a[1], a[2]);
+            glam::DQuat::from_scaled_axis(v)
+        };
+        q(&fit.params.pose[..3]).angle_between(q(&truth.pose[..3]))
+    };
+    let shift = glam::DVec3::from_slice(&fit.params.translation)
+        .distance(glam::DVec3::from_slice(&truth.translation));
+    eprintln!(
+        "ICT fit: rotation {:.3}°, translation {:.3} mm",
+        angle.to_degrees(),
+        shift * 1e3
+    );
+    assert!(
+        angle.to_degrees() < 0.5,
+        "rotation off by {}°",
+        angle.to_degrees()
+    );
+    assert!(shift < 0.5e-3, "translation off by {} mm", shift * 1e3);
     let smile = model.expression_index("mouthSmile_L").unwrap();
     assert!(
         (fit.params.expression[smile] - 0.5).abs() < 0.25,

@@ -29,7 +29,9 @@
 //! can be restricted to model regions (`surface_regions`, e.g. the face): a scan sample
 //! counts when its closest model face touches them.
 //! Parameters are optimised in scaled units (β, ψ: 1; pose: 0.1 rad; translation: 1 cm)
-//! so one Adam learning rate fits all.
+//! so one Adam learning rate fits all. On a model whose expressions are blendshape weights
+//! (ICT) ψ is projected onto [0, 1] after every step (projected gradient descent): unbounded,
+//! negative weights and identity trade off and the face ends ~2× further from the truth.
 
 use burn::optim::{AdamConfig, Optimizer};
 use burn::tensor::{Device, Tensor};
@@ -46,7 +48,7 @@ use serde::{Deserialize, Serialize};
 use crate::align::{Similarity, umeyama};
 use crate::error::{OptimError, Result};
 use crate::head::model::HIDDEN_REGIONS;
-use crate::head::{HeadModel, HeadParams};
+use crate::head::{ExpressionPrior, HeadModel, HeadParams};
 use crate::synth::ParamValues;
 
 mod rigid_init;
@@ -66,6 +68,13 @@ pub struct FitConfig {
     pub surface_iterations: usize,
     /// Adam learning rate (scaled units).
     pub learning_rate: f64,
+    /// How the learning rate falls over the iterations.
+    #[serde(default)]
+    pub schedule: LearningRateSchedule,
+    /// Keep blendshape weights in their range [0, 1] (projected after every step) on models
+    /// whose expressions are blendshapes; PCA expressions are never bounded.
+    #[serde(default = "bounded_blendshapes")]
+    pub bound_blendshapes: bool,
     /// Landmark weight in the landmark phase, and once the surface terms join (noisy
     /// detections should not outvote the surface).
     pub landmark_weight: f64,
@@ -98,6 +107,8 @@ impl Default for FitConfig {
             landmark_iterations: 100,
             surface_iterations: 200,
             learning_rate: 0.1,
+            schedule: LearningRateSchedule::default(),
+            bound_blendshapes: true,
             landmark_weight: 1.0,
             surface_landmark_weight: 0.1,
             scan_to_model_weight: 1.0,
@@ -112,6 +123,55 @@ impl Default for FitConfig {
             max_scan_samples: 8000,
             rigid_init: RigidInitConfig::default(),
             seed: 0,
+        }
+    }
+}
+
+fn bounded_blendshapes() -> bool {
+    true
+}
+
+/// The learning rate over a fit's iterations, as a factor of [`FitConfig::learning_rate`].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum LearningRateSchedule {
+    /// 1 until the last `fraction` of all iterations, then `factor`.
+    Step { fraction: f64, factor: f64 },
+    /// 1 through the landmark phase, then a half cosine over the surface phase from 1 to
+    /// `final_factor` (SGDR's annealing, Loshchilov & Hutter 2017, without restarts): the
+    /// small final steps let Adam settle instead of jittering around the minimum.
+    Cosine { final_factor: f64 },
+}
+
+impl Default for LearningRateSchedule {
+    fn default() -> Self {
+        LearningRateSchedule::Step {
+            fraction: 0.2,
+            factor: 0.3,
+        }
+    }
+}
+
+impl LearningRateSchedule {
+    /// The factor at `iteration` of `landmark + surface` iterations.
+    pub fn factor(&self, iteration: usize, landmark: usize, surface: usize) -> f64 {
+        let total = landmark + surface;
+        match *self {
+            LearningRateSchedule::Step { fraction, factor } => {
+                let from = total as f64 * (1.0 - fraction);
+                if iteration as f64 >= from {
+                    factor
+                } else {
+                    1.0
+                }
+            }
+            LearningRateSchedule::Cosine { final_factor } => {
+                if iteration < landmark || surface < 2 {
+                    return 1.0;
+                }
+                let t = (iteration - landmark) as f64 / (surface - 1) as f64;
+                final_factor + (1.0 - final_factor) * 0.5 * (1.0 + (std::f64::consts::PI * t).cos())
+            }
         }
     }
 }
@@ -275,6 +335,26 @@ pub fn fit_head(
         })
         .collect();
     let prior_t = floats_to_tensor(prior_w, [1, width], &device, dtype);
+    // Blendshape weights projected onto [0, 1] after every step; nothing else bounded.
+    let bounds = (config.bound_blendshapes
+        && matches!(model.prior().expression, ExpressionPrior::Blendshapes))
+    .then(|| {
+        let bound = |value: f64, other: f64| -> Vec<f64> {
+            (0..width)
+                .map(|i| {
+                    if (ns..ns + ne).contains(&i) {
+                        value
+                    } else {
+                        other
+                    }
+                })
+                .collect()
+        };
+        (
+            floats_to_tensor(bound(0.0, f64::NEG_INFINITY), [1, width], &device, dtype).inner(),
+            floats_to_tensor(bound(1.0, f64::INFINITY), [1, width], &device, dtype).inner(),
+        )
+    });
     let lmk_target = target
         .as_ref()
         .map(|t| points_to_tensor(t, &device, dtype).reshape([1, t.len(), 3]));
@@ -437,13 +517,18 @@ pub fn fit_head(
             .grad(&grads)
             .ok_or_else(|| OptimError::InvalidArgument("parameters received no gradient".into()))?
             * mask_t.clone().inner();
-        let lr = if iteration + total_iters / 5 >= total_iters {
-            0.3 * config.learning_rate
-        } else {
-            config.learning_rate
-        };
+        let lr = config.learning_rate
+            * config.schedule.factor(
+                iteration,
+                config.landmark_iterations,
+                config.surface_iterations,
+            );
         let (next, next_state) = adam.step(lr, xg.inner(), grad, state);
-        x = next.autodiff();
+        x = match &bounds {
+            Some((lower, upper)) => next.max_pair(lower.clone()).min_pair(upper.clone()),
+            None => next,
+        }
+        .autodiff();
         state = next_state;
         history.push(record);
         progress(&record);
@@ -485,4 +570,33 @@ fn points<const D: usize>(t: Tensor<D>) -> Result<Vec<Vec3>> {
     Ok(v.chunks_exact(3)
         .map(|c| Vec3::new(c[0] as f32, c[1] as f32, c[2] as f32))
         .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::LearningRateSchedule;
+
+    #[test]
+    fn the_step_schedule_drops_for_the_last_fraction_of_all_iterations() {
+        let s = LearningRateSchedule::Step {
+            fraction: 0.2,
+            factor: 0.3,
+        };
+        // 100 + 200 iterations: the last 60 run at 0.3.
+        assert_eq!(s.factor(0, 100, 200), 1.0);
+        assert_eq!(s.factor(239, 100, 200), 1.0);
+        assert_eq!(s.factor(240, 100, 200), 0.3);
+        assert_eq!(s.factor(299, 100, 200), 0.3);
+    }
+
+    #[test]
+    fn the_cosine_schedule_anneals_the_surface_phase_from_one_to_its_floor() {
+        let s = LearningRateSchedule::Cosine { final_factor: 0.01 };
+        assert_eq!(s.factor(50, 100, 201), 1.0);
+        assert!((s.factor(100, 100, 201) - 1.0).abs() < 1e-12);
+        assert!((s.factor(200, 100, 201) - 0.505).abs() < 1e-12);
+        assert!((s.factor(300, 100, 201) - 0.01).abs() < 1e-12);
+        let f: Vec<f64> = (100..301).map(|i| s.factor(i, 100, 201)).collect();
+        assert!(f.windows(2).all(|w| w[1] <= w[0]), "not monotone");
+    }
 }
