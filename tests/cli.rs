@@ -82,6 +82,7 @@ fn mesh_subdivide_uniform_and_adaptive() {
     // Adaptive with a threshold above every edge leaves the mesh as it is; the scale
     // makes the same threshold split edges.
     let adaptive = |scale: &str| {
+        let out_path = dir.path().join(format!("adaptive-{scale}.obj"));
         let out = headcraft(&[
             "mesh",
             "subdivide",
@@ -106,6 +107,20 @@ fn mesh_subdivide_uniform_and_adaptive() {
     };
     assert_eq!(adaptive("1"), 42);
     assert_eq!(adaptive("10"), 162);
+
+    // An existing output file is refused by name and left as it was.
+    let before = std::fs::read(&out_path).unwrap();
+    let again = headcraft(&[
+        "mesh",
+        "subdivide",
+        input.to_str().unwrap(),
+        "--levels",
+        "1",
+        "--out",
+        out_path.to_str().unwrap(),
+    ]);
+    assert_clean_failure(&again, &out_path);
+    assert_eq!(std::fs::read(&out_path).unwrap(), before);
 }
 
 #[test]

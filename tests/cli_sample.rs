@@ -156,6 +156,25 @@ fn a_hair_map_samples_and_animates_on_the_procedural_head() {
     ] {
         assert!(out.join("sample-00000").join(f).is_file(), "{f}");
     }
+    // The heads' files are where the summary says (the folder was staged and renamed).
+    assert_eq!(h["dir"].as_str(), out.join("sample-00000").to_str());
+    for f in h["files"].as_array().unwrap() {
+        assert!(Path::new(f.as_str().unwrap()).is_file(), "{f}");
+    }
+    // A second run into the now non-empty folder is refused and changes nothing in it.
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    let head_before = std::fs::read(out.join("sample-00000/head.ply")).unwrap();
+    let mut again = vec!["sample", "--map", s(&map), "--out", s(&out)];
+    again.extend(SMALL);
+    assert_clean_failure(&headcraft(&again), "not empty");
+    assert_eq!(
+        std::fs::read_to_string(out.join("notes.txt")).unwrap(),
+        "mine"
+    );
+    assert_eq!(
+        std::fs::read(out.join("sample-00000/head.ply")).unwrap(),
+        head_before
+    );
     let preview = hc_geom::io::read_png(out.join("sample-00000/preview.png")).unwrap();
     assert_eq!(
         (preview.width, preview.height, preview.channels),

@@ -1,15 +1,14 @@
-//! `headcraft mesh info` and `headcraft mesh subdivide`.
+//! `headcraft mesh info` and `headcraft mesh subdivide`: flags → [`crate::pipeline::mesh`].
 
 use std::path::PathBuf;
 
-use anyhow::{Context, bail};
+use anyhow::bail;
 use clap::{Args, Subcommand};
-use hc_geom::io::{read_mesh, write_mesh};
-use hc_geom::mesh::{Aabb, Topology};
-use hc_geom::subdiv::{butterfly_adaptive, butterfly_uniform};
-use serde::Serialize;
 
-use super::Report;
+use super::{Report, flag_named};
+use crate::pipeline::mesh::{
+    MeshInfo, SubdivideOptions, SubdivideSummary, SubdivisionMode, mesh_info, subdivide,
+};
 
 #[derive(Debug, Subcommand)]
 pub enum MeshCommand {
@@ -46,7 +45,7 @@ pub struct SubdivideArgs {
     /// stays in the file's units.
     #[arg(long, default_value_t = 1.0)]
     pub scale: f32,
-    /// Where to write the subdivided mesh (OBJ or PLY, by extension).
+    /// Where to write the subdivided mesh (OBJ or PLY, by extension; a new file).
     #[arg(long)]
     pub out: PathBuf,
     /// Print a JSON summary instead of text.
@@ -56,28 +55,31 @@ pub struct SubdivideArgs {
 
 pub fn run(cmd: MeshCommand) -> anyhow::Result<()> {
     match cmd {
-        MeshCommand::Info(args) => info(&args),
-        MeshCommand::Subdivide(args) => subdivide(&args),
+        MeshCommand::Info(args) => mesh_info(&args.path)?.print(args.json),
+        MeshCommand::Subdivide(args) => {
+            let options = SubdivideOptions {
+                input: args.path.clone(),
+                mode: mode(&args)?,
+                out: args.out.clone(),
+            };
+            subdivide(&options)
+                .map_err(|e| flag_named(e, &[]))?
+                .print(args.json)
+        }
     }
 }
 
-/// What `mesh info` reports.
-#[derive(Debug, Serialize)]
-pub struct MeshInfo {
-    pub path: PathBuf,
-    pub vertices: usize,
-    pub faces: usize,
-    pub edges: usize,
-    pub has_uvs: bool,
-    pub boundary_loops: usize,
-    pub boundary_edges: usize,
-    pub closed: bool,
-    pub manifold: bool,
-    pub edge_manifold: bool,
-    pub vertex_manifold: bool,
-    pub isolated_vertices: usize,
-    pub euler_characteristic: i64,
-    pub bounding_box: Option<Aabb>,
+/// The subdivision the flags name.
+fn mode(args: &SubdivideArgs) -> anyhow::Result<SubdivisionMode> {
+    Ok(match (args.levels, args.max_edge, args.iterations) {
+        (Some(levels), None, None) => SubdivisionMode::Uniform { levels },
+        (None, Some(max_edge), Some(iterations)) => SubdivisionMode::Adaptive {
+            max_edge,
+            iterations,
+            scale: args.scale,
+        },
+        _ => bail!("give either --levels N, or --max-edge T with --iterations K"),
+    })
 }
 
 impl Report for MeshInfo {
@@ -124,40 +126,6 @@ fn yes_no(b: bool) -> &'static str {
     if b { "yes" } else { "no" }
 }
 
-fn info(args: &InfoArgs) -> anyhow::Result<()> {
-    let mesh = read_mesh(&args.path)?;
-    let topo = Topology::of(mesh.num_vertices(), mesh.faces());
-    MeshInfo {
-        path: args.path.clone(),
-        vertices: topo.num_vertices,
-        faces: topo.num_faces,
-        edges: topo.num_edges,
-        has_uvs: mesh.corner_uvs().is_some(),
-        boundary_loops: topo.boundary_loops,
-        boundary_edges: topo.boundary_edges,
-        closed: topo.is_closed(),
-        manifold: topo.is_manifold(),
-        edge_manifold: topo.edge_manifold,
-        vertex_manifold: topo.vertex_manifold,
-        isolated_vertices: topo.isolated_vertices,
-        euler_characteristic: topo.euler_characteristic,
-        bounding_box: mesh.bounding_box(),
-    }
-    .print(args.json)
-}
-
-/// What `mesh subdivide` reports.
-#[derive(Debug, Serialize)]
-pub struct SubdivideSummary {
-    pub input: PathBuf,
-    pub output: PathBuf,
-    pub mode: String,
-    pub vertices_before: usize,
-    pub faces_before: usize,
-    pub vertices: usize,
-    pub faces: usize,
-}
-
 impl Report for SubdivideSummary {
     fn text(&self) -> String {
         format!(
@@ -171,43 +139,4 @@ impl Report for SubdivideSummary {
             self.mode
         )
     }
-}
-
-fn subdivide(args: &SubdivideArgs) -> anyhow::Result<()> {
-    if !(args.scale.is_finite() && args.scale > 0.0) {
-        bail!("--scale must be a positive number, got {}", args.scale);
-    }
-    let mesh = read_mesh(&args.path)?;
-    let (result, mode) = match (args.levels, args.max_edge, args.iterations) {
-        (Some(levels), None, None) => (
-            butterfly_uniform(&mesh, levels)?,
-            format!("uniform, {levels} level(s)"),
-        ),
-        (None, Some(max_edge), Some(iterations)) => {
-            let scaled = mesh.map_positions(|p| p * args.scale)?;
-            let sub = butterfly_adaptive(&scaled, max_edge, iterations)?;
-            let inv = 1.0 / args.scale;
-            let mesh = sub.mesh.map_positions(|p| p * inv)?;
-            (
-                hc_geom::subdiv::Subdivision { mesh, ..sub },
-                format!(
-                    "adaptive, {iterations} iteration(s), edges > {max_edge} at scale {}",
-                    args.scale
-                ),
-            )
-        }
-        _ => bail!("give either --levels N, or --max-edge T with --iterations K"),
-    };
-    write_mesh(&args.out, &result.mesh)
-        .with_context(|| format!("writing {}", args.out.display()))?;
-    SubdivideSummary {
-        input: args.path.clone(),
-        output: args.out.clone(),
-        mode,
-        vertices_before: mesh.num_vertices(),
-        faces_before: mesh.num_faces(),
-        vertices: result.mesh.num_vertices(),
-        faces: result.mesh.num_faces(),
-    }
-    .print(args.json)
 }

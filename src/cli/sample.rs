@@ -131,6 +131,7 @@ pub struct SampleArgs {
     /// `--map-scale` and the working scale).
     #[arg(long)]
     pub nearest: Option<PathBuf>,
+    /// Output folder (new or empty; written in full or not at all).
     #[arg(long)]
     pub out: PathBuf,
     #[command(flatten)]

@@ -2,21 +2,22 @@
 
 use std::path::Path;
 
+use hc_geom::TriMesh;
 use hc_geom::metrics::MetricOptions;
 
-use crate::pipeline::eval::{EvalResult, evaluate_methods, load_mesh_folder, write_tables};
+use crate::pipeline::eval::{EvalResult, evaluate_methods, write_tables};
 use crate::pipeline::heads::Heads;
 
 /// Table 1 on the demo: `ours`, `pca` and `template` against the held-out scans' ground
-/// truth (`heldout/<subject>/<expression>/gt_dense.ply`), written to `out`.
+/// truth (`reference`: the displaced dense heads, `heldout/<subject>/<expression>/
+/// gt_dense.ply`), written to `out`.
 pub fn evaluate(
-    heldout: &Path,
+    reference: &[TriMesh],
     ours: &Heads,
     pca: &Heads,
     points: usize,
     out: &Path,
 ) -> anyhow::Result<EvalResult> {
-    let reference = load_mesh_folder(heldout, "gt_dense.ply")?;
     let methods = vec![
         ("ours".to_string(), ours.detailed.clone()),
         ("pca".to_string(), pca.detailed.clone()),
@@ -29,7 +30,7 @@ pub fn evaluate(
         jsd_resolution: 64,
         ..MetricOptions::default()
     };
-    let result = evaluate_methods(&reference.meshes, &methods, options)?;
+    let result = evaluate_methods(reference, &methods, options)?;
     write_tables(out, &result)?;
     Ok(result)
 }

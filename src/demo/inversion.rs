@@ -93,8 +93,8 @@ pub struct InversionOptions<'a> {
     pub target: &'a UvMap,
     /// The synthetic dataset's folder (its `template.obj`: the coarse head with UVs).
     pub data: &'a Path,
-    /// The held-out synthetic set (the 3D route's scan).
-    pub heldout: &'a Path,
+    /// The held-out scan the 3D route completes.
+    pub heldout: &'a HeldOutScan,
     pub observed_fraction: f64,
     pub map_steps: usize,
     /// 0: skip the 3D route.
@@ -269,29 +269,13 @@ fn uv_route(
     })
 }
 
-/// The first `<subject>/<expression>/` leaf of `root` holding a `scan.ply` (sorted).
-fn first_scan(root: &Path) -> anyhow::Result<PathBuf> {
-    let sorted = |d: &Path| -> anyhow::Result<Vec<PathBuf>> {
-        let mut v: Vec<PathBuf> = std::fs::read_dir(d)
-            .with_context(|| format!("reading {}", d.display()))?
-            .flatten()
-            .map(|e| e.path())
-            .filter(|p| p.is_dir())
-            .collect();
-        v.sort();
-        Ok(v)
-    };
-    for subject in sorted(root)? {
-        for leaf in sorted(&subject)? {
-            if leaf.join("scan.ply").is_file() {
-                return Ok(leaf);
-            }
-        }
-    }
-    bail!(
-        "{}: no scan.ply under <subject>/<expression>/",
-        root.display()
-    )
+/// A held-out scan as `synth` wrote it: its leaf folder, the scan, the coarse head it
+/// ships with (`flame.ply`, fitted) and its ground truth (`gt_dense.ply`).
+pub struct HeldOutScan {
+    pub leaf: PathBuf,
+    pub scan: TriMesh,
+    pub coarse: TriMesh,
+    pub truth: TriMesh,
 }
 
 /// The faces of `mesh` whose three corners satisfy `keep`, on their own vertices.
@@ -322,10 +306,12 @@ fn points_route(
     // Inputs beside the inversion's own (staged) output folder.
     let inputs = out.with_file_name("points_inputs");
     std::fs::create_dir_all(&inputs).with_context(|| format!("creating {}", inputs.display()))?;
-    let leaf = first_scan(o.heldout)?;
-    let scan = read_mesh(leaf.join("scan.ply"))?;
-    let coarse = read_mesh(leaf.join("flame.ply"))?;
-    let truth = read_mesh(leaf.join("gt_dense.ply"))?;
+    let HeldOutScan {
+        leaf,
+        scan,
+        coarse,
+        truth,
+    } = o.heldout;
     let layout_path = o.data.join("template.obj");
     let layout = read_mesh(&layout_path)?;
     if layout.faces() != coarse.faces() {

@@ -34,7 +34,7 @@ use crate::pipeline::eval::metrics_json;
 use crate::pipeline::heads::HeadTemplate;
 use crate::pipeline::progress::ProgressSink;
 use crate::pipeline::register::{DatasetSummary, register_dataset, synthetic_dataset_options};
-use crate::pipeline::synth::{CoarseHeads, SynthOptions, write_dataset};
+use crate::pipeline::synth::{CoarseHeads, SynthOptions, write_dataset, write_dataset_with};
 use hc_optim::head::HeadModelSpec;
 
 /// Settings presets: `fast` runs in minutes on 2 CPU cores; `paper` uses the paper's
@@ -231,7 +231,34 @@ pub fn run(
         count: settings.subjects.max(2),
         ..settings.synth_options(heldout.clone(), settings.seed.wrapping_add(1000))
     };
-    write_dataset(&heldout_options, &plain, progress).context("synthesising the held-out set")?;
+    // The held-out truths (Table 1's reference) and the first scan (the 3D inversion's
+    // observation), kept as they are written, in the order of a `<subject>/<expression>`
+    // folder walk (as `eval` reads a dataset).
+    let mut reference: Vec<(String, TriMesh)> = Vec::new();
+    let mut first_heldout_scan: Option<(String, inversion::HeldOutScan)> = None;
+    write_dataset_with(&heldout_options, &plain, progress, &mut |written| {
+        reference.push((
+            written.name.to_string(),
+            written.synthetic.displaced.clone(),
+        ));
+        if first_heldout_scan
+            .as_ref()
+            .is_none_or(|(name, _)| written.name < name.as_str())
+        {
+            let scan = inversion::HeldOutScan {
+                leaf: written.leaf.to_path_buf(),
+                scan: written.synthetic.scan.mesh.clone(),
+                coarse: written.coarse.clone(),
+                truth: written.synthetic.displaced.clone(),
+            };
+            first_heldout_scan = Some((written.name.to_string(), scan));
+        }
+        Ok(())
+    })
+    .context("synthesising the held-out set")?;
+    reference.sort_by(|a, b| a.0.cmp(&b.0));
+    let reference: Vec<TriMesh> = reference.into_iter().map(|(_, m)| m).collect();
+    let (_, first_heldout_scan) = first_heldout_scan.context("the held-out set has no scan")?;
     // One held-out scan registered like the training scans: the map the UV inversion
     // completes (never seen by the GAN or the PCA).
     let heldout_registrations = output.stage("heldout_registration")?;
@@ -272,7 +299,7 @@ pub fn run(
             target_map: &heldout_map,
             target: heldout_sample.context("the held-out scan's training sample")?,
             data: &data,
-            heldout: &heldout,
+            heldout: &first_heldout_scan,
             observed_fraction: 0.3,
             map_steps: settings.inversion_steps,
             points_steps: if settings.point_inversion {
@@ -286,7 +313,7 @@ pub fn run(
         progress,
     )?;
     let eval = heads::evaluate(
-        &heldout,
+        &reference,
         &ours,
         &pca,
         settings.eval_points,

@@ -8,6 +8,7 @@ pub mod fit;
 pub mod gan;
 pub mod heads;
 pub mod invert;
+pub mod mesh;
 pub mod output;
 pub mod progress;
 pub mod register;
@@ -16,8 +17,6 @@ pub mod sample;
 pub mod synth;
 pub mod table1;
 pub mod uv;
-
-use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 
@@ -53,21 +52,4 @@ pub fn load_model(
 ) -> anyhow::Result<hc_optim::head::AnyHeadModel> {
     spec.load(device)
         .with_context(|| format!("loading the head model `{spec}`"))
-}
-
-/// A fresh hidden sibling folder `.NAME.partial-PID` to stage the folder `dest` in: write
-/// everything there, then rename it onto `dest`, so a folder that exists is complete.
-pub fn staging_dir(dest: &Path) -> anyhow::Result<PathBuf> {
-    let parent = dest.parent().context("output folder has no parent")?;
-    std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
-    let name = dest
-        .file_name()
-        .context("output folder has no name")?
-        .to_string_lossy();
-    let staging = parent.join(format!(".{name}.partial-{}", std::process::id()));
-    if staging.exists() {
-        std::fs::remove_dir_all(&staging)?;
-    }
-    std::fs::create_dir(&staging).with_context(|| format!("creating {}", staging.display()))?;
-    Ok(staging)
 }

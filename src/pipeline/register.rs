@@ -36,8 +36,8 @@ use hc_optim::register::{
 use serde::{Deserialize, Serialize};
 
 use super::dataset::{ScanEntry, Shard, discover_scans};
+use super::output::{NewOutput, OutputError};
 use super::progress::ProgressSink;
-use super::staging_dir;
 use crate::report::{Series, line_plot_png};
 
 /// Which vertices each stage may move.
@@ -397,53 +397,48 @@ pub fn register_scan(
         training_sample: None,
     };
 
-    let staging = staging_dir(dest)?;
-    let mut training_sample = None;
-    let mut write = || -> anyhow::Result<()> {
-        let back = |m: &TriMesh| m.map_positions(|p| p * options.input_scale);
-        let enc = PlyEncoding::BinaryLittleEndian;
-        write_ply(
-            staging.join("registered.ply"),
-            &back(&result.registered)?,
-            enc,
-        )?;
-        write_ply(staging.join("template_dense.ply"), &back(&template)?, enc)?;
-        let flat: Vec<f32> = result
-            .offsets
-            .iter()
-            .flat_map(|d| (*d * options.input_scale).to_array())
-            .collect();
-        let arr = ndarray::ArrayD::from_shape_vec(vec![result.offsets.len(), 3], flat)?;
-        write_npy(staging.join("displacements.npy"), &arr)?;
-        write_loss_log(&staging, &result)?;
-        write_renders(&staging.join("renders.png"), &template, &result.registered)?;
-        if let Some(layout) = &dense_layout {
-            training_sample = Some(write_offset_map(
-                &staging,
-                &template,
-                &result.registered,
-                layout,
-                options,
-            )?);
-        }
-        let toml = toml::to_string(options).context("serialising the options")?;
-        hc_geom::io::write_atomic(staging.join("registration.toml"), toml.as_bytes())?;
-        let json = serde_json::to_string_pretty(&report)?;
-        hc_geom::io::write_atomic(staging.join("result.json"), json.as_bytes())?;
-        Ok(())
-    };
-    if let Err(e) = write() {
-        let _ = std::fs::remove_dir_all(&staging);
-        return Err(e);
-    }
     // A folder at `dest` was not made by a registration (ours always hold `result.json`
     // and are skipped or refused before this): it is left alone.
-    if dest.exists() {
-        let _ = std::fs::remove_dir_all(&staging);
-        bail!("{}: {}", dest.display(), NOT_A_REGISTRATION);
-    }
-    std::fs::rename(&staging, dest)
-        .with_context(|| format!("moving {} into place", dest.display()))?;
+    let not_ours = |e: OutputError| match e {
+        OutputError::NotEmpty(_) | OutputError::NotAFolder(_) | OutputError::Appeared(_) => {
+            anyhow::anyhow!("{}: {}", dest.display(), NOT_A_REGISTRATION)
+        }
+        e => e.into(),
+    };
+    let claimed = NewOutput::prepare(dest).map_err(not_ours)?;
+    let staging = claimed.staging();
+    let back = |m: &TriMesh| m.map_positions(|p| p * options.input_scale);
+    let enc = PlyEncoding::BinaryLittleEndian;
+    write_ply(
+        staging.join("registered.ply"),
+        &back(&result.registered)?,
+        enc,
+    )?;
+    write_ply(staging.join("template_dense.ply"), &back(&template)?, enc)?;
+    let flat: Vec<f32> = result
+        .offsets
+        .iter()
+        .flat_map(|d| (*d * options.input_scale).to_array())
+        .collect();
+    let arr = ndarray::ArrayD::from_shape_vec(vec![result.offsets.len(), 3], flat)?;
+    write_npy(staging.join("displacements.npy"), &arr)?;
+    write_loss_log(staging, &result)?;
+    write_renders(&staging.join("renders.png"), &template, &result.registered)?;
+    let training_sample = match &dense_layout {
+        Some(layout) => Some(write_offset_map(
+            staging,
+            &template,
+            &result.registered,
+            layout,
+            options,
+        )?),
+        None => None,
+    };
+    let toml = toml::to_string(options).context("serialising the options")?;
+    hc_geom::io::write_atomic(staging.join("registration.toml"), toml.as_bytes())?;
+    let json = serde_json::to_string_pretty(&report)?;
+    hc_geom::io::write_atomic(staging.join("result.json"), json.as_bytes())?;
+    claimed.commit().map_err(not_ours)?;
     Ok(ScanReport {
         training_sample,
         ..report

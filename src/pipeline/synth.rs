@@ -5,10 +5,11 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use burn::tensor::Device;
+use hc_geom::TriMesh;
 use hc_optim::head::{AnyHeadModel, HeadModel, HeadModelSpec};
 use hc_optim::synth::{
     DetailSpec, HairStyle, ParamValues, ScannerConfig, SubjectSpec, SynthConfig, Synthesizer,
-    random_expression, random_identity,
+    SyntheticScan, random_expression, random_identity,
 };
 use serde::Serialize;
 
@@ -108,9 +109,34 @@ pub fn write_dataset(
     device: &Device,
     progress: &dyn ProgressSink,
 ) -> anyhow::Result<SynthSummary> {
+    write_dataset_with(options, device, progress, &mut |_| Ok(()))
+}
+
+/// One scan of a dataset as it was written, while it is still in memory: what a caller
+/// would otherwise read back from its leaf folder.
+pub struct WrittenScan<'a> {
+    /// `<subject>/<expression>`, as in [`SynthSummary::samples`].
+    pub name: &'a str,
+    /// Where the leaf folder is once the dataset is in place.
+    pub leaf: &'a Path,
+    /// The scan and its ground truth (`scan.ply`, `gt_flame.ply`, `gt_dense.ply`, …).
+    pub synthetic: &'a SyntheticScan,
+    /// The coarse head shipped as `flame.ply` (a fit, or the truth under the oracle).
+    pub coarse: &'a TriMesh,
+}
+
+/// [`write_dataset`], handing every scan to `observe` right after it is written (in
+/// [`SynthSummary::samples`] order), so a caller keeps what it needs without reading it
+/// back.
+pub fn write_dataset_with(
+    options: &SynthOptions,
+    device: &Device,
+    progress: &dyn ProgressSink,
+    observe: &mut dyn FnMut(&WrittenScan) -> anyhow::Result<()>,
+) -> anyhow::Result<SynthSummary> {
     options.validate()?;
     let claimed = NewOutput::prepare(&options.out)?;
-    let summary = generate(options, claimed.staging(), device, progress)?;
+    let summary = generate(options, claimed.staging(), device, progress, observe)?;
     claimed.commit()?;
     Ok(summary)
 }
@@ -133,6 +159,7 @@ fn generate(
     root: &Path,
     device: &Device,
     progress: &dyn ProgressSink,
+    observe: &mut dyn FnMut(&WrittenScan) -> anyhow::Result<()>,
 ) -> anyhow::Result<SynthSummary> {
     let spec = options.model.clone();
     let model = super::load_model(&spec, device)?;
@@ -184,8 +211,16 @@ fn generate(
             let leaf = root.join(&subject).join(&expression);
             sample.write(&leaf, &subject, &expression, &config)?;
             let final_leaf = options.out.join(&subject).join(&expression);
-            write_coarse_head(&model, options.coarse, &leaf, &final_leaf, device)?;
-            samples.push(format!("{subject}/{expression}"));
+            let coarse =
+                write_coarse_head(&model, options.coarse, &sample, &leaf, &final_leaf, device)?;
+            let name = format!("{subject}/{expression}");
+            observe(&WrittenScan {
+                name: &name,
+                leaf: &final_leaf,
+                synthetic: &sample,
+                coarse: &coarse,
+            })?;
+            samples.push(name);
         }
     }
     progress.finish(0);
@@ -206,20 +241,22 @@ fn generate(
 }
 
 /// The leaf's `flame.ply`: a fit to its `scan.ply` and `landmarks.npy` (with its
-/// `fit.json`), or a copy of `gt_flame.ply`. `final_leaf` is where `leaf` will be
-/// once the dataset is in place (what `fit.json` records).
+/// `fit.json`), or a copy of `gt_flame.ply`; returns that head. `final_leaf` is where
+/// `leaf` will be once the dataset is in place (what `fit.json` records).
 fn write_coarse_head(
     model: &AnyHeadModel,
     coarse: CoarseHeads,
+    sample: &SyntheticScan,
     leaf: &Path,
     final_leaf: &Path,
     device: &Device,
-) -> anyhow::Result<()> {
+) -> anyhow::Result<TriMesh> {
     match coarse {
         CoarseHeads::Truth => {
             let truth = std::fs::read(leaf.join("gt_flame.ply"))
                 .with_context(|| format!("reading {}", leaf.join("gt_flame.ply").display()))?;
             hc_geom::io::write_atomic(leaf.join("flame.ply"), &truth)?;
+            Ok(sample.coarse.clone())
         }
         CoarseHeads::Fitted { iterations } => {
             let options = FitOptions {
@@ -230,7 +267,7 @@ fn write_coarse_head(
             fitted.summary.scan = final_leaf.join("scan.ply");
             fitted.summary.out = final_leaf.to_path_buf();
             write_fitted_head(leaf, &fitted)?;
+            Ok(fitted.fit.mesh)
         }
     }
-    Ok(())
 }

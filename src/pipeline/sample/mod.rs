@@ -13,7 +13,7 @@ mod detail;
 mod nearest;
 mod run;
 
-use super::staging_dir;
+use super::output::NewOutput;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
@@ -235,6 +235,18 @@ pub struct HeadReport {
     pub files: Vec<PathBuf>,
 }
 
+impl HeadReport {
+    /// The report with its paths as they are once `claimed` is committed (a head written
+    /// into a staging folder names its final place).
+    pub fn relocated(self, claimed: &NewOutput) -> HeadReport {
+        HeadReport {
+            dir: claimed.final_path(&self.dir),
+            files: self.files.iter().map(|f| claimed.final_path(f)).collect(),
+            ..self
+        }
+    }
+}
+
 /// The training map nearest to a sample by L2 over the scalp half (Fig. 4).
 #[derive(Clone, Debug, Serialize)]
 pub struct Nearest {
@@ -243,8 +255,9 @@ pub struct Nearest {
 }
 
 /// Build the detailed head of `map` on `coarse` (the template's topology) and write it into
-/// the folder `dest` (staged, then renamed): `map.npy`, `head.ply`, `template.ply` (the
-/// pre-smoothed dense template), `params.json` when given, previews.
+/// the new folder `dest` (staged, then renamed; an existing non-empty folder is refused,
+/// never replaced): `map.npy`, `head.ply`, `template.ply` (the pre-smoothed dense
+/// template), `params.json` when given, previews.
 #[allow(clippy::too_many_arguments)]
 pub fn write_sample(
     dest: &Path,
@@ -256,44 +269,33 @@ pub fn write_sample(
     params: Option<&ParamValues>,
     preview: &PreviewOptions,
 ) -> anyhow::Result<(DetailedHead, HeadReport)> {
+    NewOutput::check(dest)?;
     let head = DetailedHead::new(dense.clone(), coarse, map, scale, config)?;
-    let staging = staging_dir(dest)?;
-    let write = || -> anyhow::Result<Vec<PathBuf>> {
-        let enc = PlyEncoding::BinaryLittleEndian;
-        write_map(staging.join("map.npy"), map, WORKING_UNITS)?;
-        let mesh = head.mesh(head.detailed.clone())?;
-        write_ply(staging.join("head.ply"), &mesh, enc)?;
-        write_ply(
-            staging.join("template.ply"),
-            &head.mesh(head.neutral.clone())?,
-            enc,
+    let claimed = NewOutput::prepare(dest)?;
+    let staging = claimed.staging();
+    let enc = PlyEncoding::BinaryLittleEndian;
+    write_map(staging.join("map.npy"), map, WORKING_UNITS)?;
+    let mesh = head.mesh(head.detailed.clone())?;
+    write_ply(staging.join("head.ply"), &mesh, enc)?;
+    write_ply(
+        staging.join("template.ply"),
+        &head.mesh(head.neutral.clone())?,
+        enc,
+    )?;
+    if let Some(p) = params {
+        write_atomic(
+            staging.join("params.json"),
+            serde_json::to_string_pretty(p)?.as_bytes(),
         )?;
-        if let Some(p) = params {
-            write_atomic(
-                staging.join("params.json"),
-                serde_json::to_string_pretty(p)?.as_bytes(),
-            )?;
-        }
-        write_previews(&staging, &mesh, preview)?;
-        let mut names: Vec<PathBuf> = std::fs::read_dir(&staging)?
-            .flatten()
-            .map(|e| dest.join(e.file_name()))
-            .collect();
-        names.sort();
-        Ok(names)
-    };
-    let files = match write() {
-        Ok(f) => f,
-        Err(e) => {
-            let _ = std::fs::remove_dir_all(&staging);
-            return Err(e);
-        }
-    };
-    if dest.exists() {
-        std::fs::remove_dir_all(dest).with_context(|| format!("replacing {}", dest.display()))?;
     }
-    std::fs::rename(&staging, dest)
-        .with_context(|| format!("moving {} into place", dest.display()))?;
+    write_previews(staging, &mesh, preview)?;
+    let mut files: Vec<PathBuf> = std::fs::read_dir(staging)
+        .with_context(|| format!("reading {}", staging.display()))?
+        .flatten()
+        .map(|e| dest.join(e.file_name()))
+        .collect();
+    files.sort();
+    claimed.commit()?;
     let report = HeadReport {
         dir: dest.to_path_buf(),
         dense_vertices: head.detailed.len(),

@@ -18,6 +18,7 @@ use super::detail::{DetailOptions, load_dense};
 use super::nearest::TrainingMaps;
 use super::{HeadReport, LoadedHead, coarse_vertices, map_scale, sample_params, write_sample};
 use crate::pipeline::OptionOutOfRange;
+use crate::pipeline::output::NewOutput;
 use crate::pipeline::progress::ProgressSink;
 
 /// Where the maps come from.
@@ -86,14 +87,16 @@ pub struct SampleSummary {
     pub interpolations: Vec<HeadReport>,
 }
 
-/// Sample `options` on `device` into `options.out` (created; each head's folder staged
-/// and renamed). Progress: the heads at level 0.
+/// Sample `options` on `device` into the new folder `options.out` (an existing non-empty
+/// one is refused before any work; everything is staged and renamed into place at the
+/// end). Progress: the heads at level 0.
 pub fn sample(
     options: &SampleOptions,
     device: &Device,
     progress: &dyn ProgressSink,
 ) -> anyhow::Result<SampleSummary> {
     options.validate()?;
+    NewOutput::check(&options.out)?;
     let config = options.detail.config();
     let run = match &options.source {
         SampleSource::Run { run, .. } => Some(run.as_path()),
@@ -131,8 +134,7 @@ pub fn sample(
         None => None,
     };
 
-    std::fs::create_dir_all(&options.out)
-        .with_context(|| format!("creating {}", options.out.display()))?;
+    let claimed = NewOutput::prepare(&options.out)?;
     progress.start(0, "sample", maps.len() as u64);
     let mut heads = Vec::new();
     for (i, map) in maps.iter().enumerate() {
@@ -145,8 +147,8 @@ pub fn sample(
         )?;
         let coarse = coarse_vertices(&head, &params, device)?;
         let scale = map_scale(map, options.detail.map_scale, config.working_scale);
-        let dest = options.out.join(format!("sample-{i:05}"));
-        let (_, mut report) = write_sample(
+        let dest = claimed.staging().join(format!("sample-{i:05}"));
+        let (_, report) = write_sample(
             &dest,
             &dense,
             &coarse,
@@ -156,7 +158,8 @@ pub fn sample(
             head.model.as_ref().map(|_| &params),
             &options.detail.preview,
         )
-        .with_context(|| format!("writing {}", dest.display()))?;
+        .with_context(|| format!("writing {}", claimed.final_path(&dest).display()))?;
+        let mut report = report.relocated(&claimed);
         if let Some(training) = &training {
             // Mesh units per map unit times working units per mesh unit.
             report.nearest = Some(training.nearest(map, scale * config.working_scale)?);
@@ -185,7 +188,7 @@ pub fn sample(
             truncation: *truncation,
             steps: *interpolate,
         };
-        interpolations = path.write(options, &head, &dense, &config, device)?;
+        interpolations = path.write(options, &claimed, &head, &dense, &config, device)?;
     }
     let summary = SampleSummary {
         out: options.out.clone(),
@@ -194,9 +197,10 @@ pub fn sample(
         interpolations,
     };
     write_atomic(
-        options.out.join("summary.json"),
+        claimed.staging().join("summary.json"),
         serde_json::to_string_pretty(&summary)?.as_bytes(),
     )?;
+    claimed.commit()?;
     Ok(summary)
 }
 
@@ -226,11 +230,12 @@ struct Interpolation<'a> {
 }
 
 impl Interpolation<'_> {
-    /// Write `interp-w-NN/` and `interp-z-NN/` under `options.out` (the template's neutral
-    /// head, or `options.params`).
+    /// Write `interp-w-NN/` and `interp-z-NN/` into `claimed`'s staging folder (the
+    /// template's neutral head, or `options.params`).
     fn write(
         &self,
         options: &SampleOptions,
+        claimed: &NewOutput,
         head: &LoadedHead,
         dense: &DenseTemplate,
         config: &DetailConfig,
@@ -256,7 +261,7 @@ impl Interpolation<'_> {
                 norm.denormalize(&mut m, r * r)?;
                 let map = UvMap::from_f64(c, r, r, &m)?;
                 let scale = map_scale(&map, options.detail.map_scale, config.working_scale);
-                let dest = options.out.join(format!("interp-{name}-{j:02}"));
+                let dest = claimed.staging().join(format!("interp-{name}-{j:02}"));
                 let (_, report) = write_sample(
                     &dest,
                     dense,
@@ -267,7 +272,7 @@ impl Interpolation<'_> {
                     None,
                     &options.detail.preview,
                 )?;
-                out.push(report);
+                out.push(report.relocated(claimed));
             }
         }
         Ok(out)
