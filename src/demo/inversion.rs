@@ -20,7 +20,7 @@ use glam::Vec3;
 use hc_gan::dataset::MapDataset;
 use hc_gan::train::run::write_grid_png_values;
 use hc_geom::TriMesh;
-use hc_geom::io::{PlyEncoding, read_mesh, write_mesh, write_npy, write_ply};
+use hc_geom::io::{PlyEncoding, write_mesh, write_npy, write_ply};
 use hc_geom::uv::UvMap;
 use hc_invert::points::mean_point_distance;
 use ndarray::{ArrayD, IxDyn};
@@ -91,8 +91,9 @@ pub struct InversionOptions<'a> {
     /// The UV route's target, a map none of the training maps is: its file and values.
     pub target_map: &'a Path,
     pub target: &'a UvMap,
-    /// The synthetic dataset's folder (its `template.obj`: the coarse head with UVs).
-    pub data: &'a Path,
+    /// The head model's coarse template with its UV layout (what `synth` writes as
+    /// `template.obj`).
+    pub coarse_template: &'a TriMesh,
     /// The held-out scan the 3D route completes.
     pub heldout: &'a HeldOutScan,
     pub observed_fraction: f64,
@@ -150,20 +151,12 @@ fn write_f32(path: &Path, shape: &[usize], v: impl Iterator<Item = f64>) -> anyh
     Ok(())
 }
 
-/// `loss.csv`'s `total` column as `loss.png` (log scale).
-fn plot_loss(dir: &Path) -> anyhow::Result<()> {
-    let csv = dir.join("loss.csv");
-    let text =
-        std::fs::read_to_string(&csv).with_context(|| format!("reading {}", csv.display()))?;
-    let total: Vec<f64> = text
-        .lines()
-        .skip(1)
-        .filter_map(|l| l.split(',').nth(1)?.parse().ok())
-        .collect();
+/// The objective per step (`loss.csv`'s `total`) as `DIR/loss.png` (log scale).
+fn plot_objective(dir: &Path, total: &[f64]) -> anyhow::Result<()> {
     line_plot_png(
         dir.join("loss.png"),
         &[Series {
-            values: &total,
+            values: total,
             rgb: [200, 40, 40],
         }],
         400,
@@ -204,8 +197,10 @@ fn uv_route(
         &[1, r, r],
         mask.iter().map(|&m| f64::from(u8::from(m))),
     )?;
+    let template_path = inputs.join("template.obj");
+    write_mesh(&template_path, o.coarse_template)?;
     let options = InvertOptions {
-        template: Some(o.data.join("template.obj")),
+        template: Some(template_path),
         data: Some(o.maps.to_path_buf()),
         steps: o.map_steps,
         ..InvertOptions::new(
@@ -225,6 +220,7 @@ fn uv_route(
     let Inverted {
         summary,
         map: completed,
+        objective,
         ..
     } = run_inversion(o, options, &what, progress)?;
     if completed.len() != c * hw {
@@ -252,7 +248,7 @@ fn uv_route(
         .chain(mean.iter().copied())
         .collect();
     write_grid_png_values(&shown, 4, c, r, &out.join("comparison.png"))?;
-    plot_loss(out)?;
+    plot_objective(out, &objective)?;
     Ok(UvInversion {
         target: relative(o.root, source),
         observed_fraction: fraction,
@@ -312,13 +308,11 @@ fn points_route(
         coarse,
         truth,
     } = o.heldout;
-    let layout_path = o.data.join("template.obj");
-    let layout = read_mesh(&layout_path)?;
+    let layout = o.coarse_template;
     if layout.faces() != coarse.faces() {
         bail!(
-            "{}: the coarse head's faces differ from {}",
-            leaf.join("flame.ply").display(),
-            layout_path.display()
+            "{}: the coarse head's faces differ from the head model's",
+            leaf.join("flame.ply").display()
         );
     }
     // The subject's coarse head in the generator's UV layout.
@@ -351,8 +345,13 @@ fn points_route(
         observed.num_vertices(),
         o.points_steps
     );
-    let Inverted { summary, head, .. } = run_inversion(o, options, &what, progress)?;
-    plot_loss(out)?;
+    let Inverted {
+        summary,
+        head,
+        objective,
+        ..
+    } = run_inversion(o, options, &what, progress)?;
+    plot_objective(out, &objective)?;
     let fitted = head.context("the 3D route returned no head")?;
     let mm = 1e3; // FLAME metres → mm
     Ok(PointsInversion {

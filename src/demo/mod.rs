@@ -298,7 +298,7 @@ pub fn run(
             dataset: &dataset,
             target_map: &heldout_map,
             target: heldout_sample.context("the held-out scan's training sample")?,
-            data: &data,
+            coarse_template: template.coarse(),
             heldout: &first_heldout_scan,
             observed_fraction: 0.3,
             map_steps: settings.inversion_steps,

@@ -72,6 +72,11 @@ impl HeadTemplate {
         })
     }
 
+    /// The coarse template (with its UV layout) the maps are applied to.
+    pub fn coarse(&self) -> &hc_geom::TriMesh {
+        &self.head.mesh
+    }
+
     /// `maps` (`[count][C·R·R]`, raw units: 6-channel training samples in working units)
     /// applied to identities `identity_seed(seed, i)`, written to `out/sample-NNNNN/`.
     pub fn apply(

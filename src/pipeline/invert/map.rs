@@ -175,5 +175,6 @@ pub(super) fn invert_map(
         summary,
         map: completed,
         head,
+        objective: p.history.iter().map(|s| s.total).collect(),
     })
 }

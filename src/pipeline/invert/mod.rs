@@ -200,6 +200,9 @@ pub struct Inverted {
     pub map: Vec<f64>,
     /// The template displaced by the map, when a template was given.
     pub head: Option<hc_geom::TriMesh>,
+    /// The total objective after each step (`loss.csv`'s `total`; the region route's two
+    /// fits one after the other).
+    pub objective: Vec<f64>,
 }
 
 /// The run, its normalisation and the template one inversion reads.

@@ -110,6 +110,7 @@ pub(super) fn invert_cloud(
     Ok(Inverted {
         summary,
         map: own,
+        objective: fit.history.iter().map(|s| s.total).collect(),
         head: Some(fit.mesh),
     })
 }

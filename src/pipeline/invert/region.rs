@@ -142,5 +142,9 @@ pub(super) fn invert_region(
         summary,
         map: blended,
         head,
+        objective: (tr.rest_source.history.iter())
+            .chain(&tr.region_source.history)
+            .map(|s| s.total)
+            .collect(),
     })
 }
