@@ -20,6 +20,7 @@ use burn::tensor::{Device, Tensor};
 use crate::discriminator::Discriminator;
 use crate::error::{GanError, Result};
 use crate::generator::Generator;
+use crate::train::optimizer::load_module_optimizer;
 use crate::train::{TrainConfig, Trainer};
 
 /// What `latest.json` holds.
@@ -230,9 +231,9 @@ pub fn resume(run: &Path, device: &Device) -> Result<Trainer> {
             .try_load_file(&p)
             .map_err(|e| record_err(&p, e))?;
     let p = dir.join("opt_g.bpk");
-    t.opt_g = t.opt_g.clone().load(&p).map_err(|e| record_err(&p, e))?;
+    t.opt_g = load_module_optimizer(t.opt_g.clone(), &t.g, &p)?;
     let p = dir.join("opt_d.bpk");
-    t.opt_d = t.opt_d.clone().load(&p).map_err(|e| record_err(&p, e))?;
+    t.opt_d = load_module_optimizer(t.opt_d.clone(), &t.d, &p)?;
     t.step = l.step;
     t.pl_mean = l.pl_mean();
     Ok(t)

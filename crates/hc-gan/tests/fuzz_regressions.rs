@@ -1,7 +1,10 @@
-//! Run configs that made the readers of a run abort on allocation (found with the fuzz
-//! target `run_config`, `docs/fuzzing.md`), under `tests/fuzz-regressions/run_config/`:
-//! each is refused by `load_config` with an error naming `config.json`, before a network
-//! is sized from it.
+//! Inputs that got past the readers of a run (`docs/fuzzing.md`), under
+//! `tests/fuzz-regressions/<target>/`:
+//! - `run_config/`: configs that made them abort on allocation, each refused by
+//!   `load_config` with an error naming `config.json` before a network is sized from it;
+//! - `resume/`: optimiser states that made burn's loader panic or that belong to another
+//!   network (first byte: which record of the tiny fixture run they replace), each refused
+//!   by `checkpoint::resume` naming the record.
 
 use std::path::{Path, PathBuf};
 
@@ -50,4 +53,51 @@ fn the_fixture_config_still_loads() {
     let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("../hc-invert/tests/data/blobs16");
     let config = load_config(&fixture).unwrap();
     assert_eq!((config.generator.z_dim, config.batch), (16, 8));
+}
+
+/// The records of the tiny fuzz fixture run, in the order an input's first byte picks them
+/// (`fuzz/fuzz_targets/resume.rs`).
+const RECORDS: [&str; 5] = ["g.bpk", "d.bpk", "opt_g.bpk", "opt_d.bpk", "g_ema.bpk"];
+
+/// A copy of `fuzz/fixtures/tiny-run` in a temporary folder.
+fn tiny_run() -> tempfile::TempDir {
+    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fuzz/fixtures/tiny-run");
+    let run = tempfile::tempdir().unwrap();
+    for name in ["config.json", "latest.json"] {
+        std::fs::copy(fixture.join(name), run.path().join(name)).unwrap();
+    }
+    let step = "checkpoints/step-00000001";
+    std::fs::create_dir_all(run.path().join(step)).unwrap();
+    for name in RECORDS.iter().chain(&["state.json"]) {
+        let from = fixture.join(step).join(name);
+        std::fs::copy(&from, run.path().join(step).join(name)).unwrap();
+    }
+    run
+}
+
+#[test]
+fn malformed_optimiser_states_are_refused_naming_the_file() {
+    let device = hc_geom::backend::device(hc_geom::backend::BackendKind::Cpu)
+        .unwrap()
+        .autodiff();
+    // The fixture itself resumes: the checks accept what `checkpoint::save` writes.
+    let run = tiny_run();
+    let t = hc_gan::checkpoint::resume(run.path(), &device).unwrap();
+    assert_eq!(t.step, 1);
+    for file in regressions("resume") {
+        let bytes = std::fs::read(&file).unwrap();
+        let (pick, record) = bytes.split_first().unwrap();
+        let name = RECORDS[*pick as usize % RECORDS.len()];
+        let run = tiny_run();
+        std::fs::write(
+            run.path().join("checkpoints/step-00000001").join(name),
+            record,
+        )
+        .unwrap();
+        let e = hc_gan::checkpoint::resume(run.path(), &device)
+            .err()
+            .unwrap_or_else(|| panic!("{} resumes", file.display()));
+        assert!(e.to_string().contains(name), "{}: {e}", file.display());
+        assert_eq!(e.to_string().lines().count(), 1, "{e}");
+    }
 }

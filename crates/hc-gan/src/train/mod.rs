@@ -2,7 +2,7 @@
 
 pub mod config;
 pub mod ema;
-mod optimizer;
+pub(crate) mod optimizer;
 pub mod trainer;
 
 pub use config::TrainConfig;

@@ -11,10 +11,15 @@
 //! trainer was given. Stepping, moving and flattening states stay the wrapped optimiser's
 //! own, so the updates and the checkpoint files are exactly those of the bare optimiser.
 
-use burn::module::ParamGroup;
+use std::collections::HashMap;
+use std::path::Path;
+
+use burn::module::{Module, ModuleVisitor, Param, ParamGroup};
 use burn::optim::{DynOptimizer, DynState, ModuleOptimizer, Optimizer, StateSink, StateSource};
-use burn::tensor::Device;
 use burn::tensor::kind::BridgeTensor;
+use burn::tensor::{DType, Device, Shape, Tensor};
+
+use crate::error::{GanError, Result};
 
 /// `optim` for every parameter of a module, restoring saved states on `device` (an autodiff
 /// device is fine: states, like gradients, live on its inner device).
@@ -63,4 +68,78 @@ impl<O: Optimizer> DynOptimizer for RestoreOn<O> {
     ) -> Option<DynState> {
         self.inner.state_unflatten(rank, prefix, src, &self.device)
     }
+}
+
+/// `optim` with the states of the optimiser record at `path` (burnpack, as
+/// `ModuleOptimizer::save` writes it) for the parameters of `module`, after checking the
+/// record against them: burn's loader takes the record on trust and panics on a state
+/// tensor without a parameter id, and a state of another rank or shape than its parameter
+/// would fail only inside a later step. Every state tensor must name a parameter of
+/// `module` and have its shape and dtype and a byte length that fits them; every
+/// per-parameter scalar must name a parameter of `module` and a rank scalar must be its
+/// rank. Errors name the file.
+pub fn load_module_optimizer<M: Module>(
+    optim: ModuleOptimizer,
+    module: &M,
+    path: &Path,
+) -> Result<ModuleOptimizer> {
+    let bad = |reason: String| GanError::format(path, format!("optimiser state: {reason}"));
+    let params = parameter_shapes(module);
+    let reader = burn_pack::Reader::from_file(path).map_err(|e| bad(e.to_string()))?;
+    for (key, value) in reader.scalars() {
+        let Some((id, leaf)) = key.split_once('.') else {
+            continue;
+        };
+        let Ok(id) = id.parse::<u64>() else {
+            continue;
+        };
+        let (shape, _) = params
+            .get(&id)
+            .ok_or_else(|| bad(format!("`{key}` names no parameter of the network")))?;
+        if leaf == "__rank" && usize::try_from(*value).ok() != Some(shape.num_dims()) {
+            return Err(bad(format!(
+                "`{key}` is {value:?}, the parameter has rank {}",
+                shape.num_dims()
+            )));
+        }
+    }
+    for tensor in reader.into_tensors().map_err(|e| bad(e.to_string()))? {
+        let (name, dtype, shape, id, bytes) =
+            tensor.into_parts().map_err(|e| bad(e.to_string()))?;
+        let id = id.ok_or_else(|| bad(format!("tensor `{name}` names no parameter")))?;
+        let (want, want_dtype) = params.get(&id).ok_or_else(|| {
+            bad(format!(
+                "tensor `{name}` is for no parameter of the network"
+            ))
+        })?;
+        if &shape != want || dtype != *want_dtype {
+            return Err(bad(format!(
+                "tensor `{name}` is {dtype:?} {:?}, its parameter {want_dtype:?} {:?}",
+                shape.to_vec(),
+                want.to_vec()
+            )));
+        }
+        if Some(bytes.len()) != shape.num_elements().checked_mul(dtype.size()) {
+            return Err(bad(format!(
+                "tensor `{name}` holds {} bytes for {:?} {dtype:?}",
+                bytes.len(),
+                shape.to_vec()
+            )));
+        }
+    }
+    optim.load(path).map_err(|e| bad(e.to_string()))
+}
+
+/// Every float parameter of `module`: its id → (shape, dtype).
+fn parameter_shapes<M: Module>(module: &M) -> HashMap<u64, (Shape, DType)> {
+    struct Shapes(HashMap<u64, (Shape, DType)>);
+    impl ModuleVisitor for Shapes {
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+            let t = param.val();
+            self.0.insert(param.id.val(), (t.shape(), t.dtype()));
+        }
+    }
+    let mut v = Shapes(HashMap::new());
+    module.visit(&mut v);
+    v.0
 }
