@@ -7,9 +7,9 @@ use std::path::{Path, PathBuf};
 
 use glam::Vec3;
 use hc_gan::GeneratorConfig;
-use hc_gan::checkpoint::save_config;
+use hc_gan::checkpoint::{self, save_config};
 use hc_gan::dataset::Normalization;
-use hc_gan::train::TrainConfig;
+use hc_gan::train::{TrainConfig, Trainer};
 use hc_geom::io::{
     Image, NpzValue, PlyEncoding, PointCloud, write_atomic, write_npy, write_npz, write_obj,
     write_obj_points, write_ply, write_ply_points, write_png,
@@ -26,13 +26,37 @@ fn folder(out: &Path, target: &str) -> anyhow::Result<PathBuf> {
     Ok(dir)
 }
 
-/// `uv_map` inputs are one byte picking the format (even: `.npy`, odd: `.png`), then the
-/// file.
+/// `uv_map` (and `layout`) inputs are one byte picking the format (even: `.npy`, odd:
+/// `.png` / `.obj`), then the file.
 fn uv_map_seed(dir: &Path, name: &str, pick: u8, file: &Path) -> anyhow::Result<()> {
     let mut bytes = vec![pick];
     bytes.extend(std::fs::read(file)?);
     write_atomic(dir.join(name), &bytes)?;
     std::fs::remove_file(file)?;
+    Ok(())
+}
+
+/// A run folder with `config.json`, `latest.json` and the checkpoint of a trainer for
+/// `generator` after one step (so both Adam states hold moments): every record `train`
+/// saves.
+fn write_tiny_run(run: &Path, generator: GeneratorConfig) -> anyhow::Result<()> {
+    let device = hc_geom::backend::device(hc_geom::backend::BackendKind::Cpu)?.autodiff();
+    let (c, r) = (generator.channels, generator.resolution);
+    let config = TrainConfig::for_generator(generator).with_batch(2);
+    save_config(run, &config)?;
+    let mut trainer = Trainer::new(config, &device)?;
+    let n = 2 * c * r * r;
+    let reals: Vec<f64> = (0..n)
+        .map(|i| ((i * 7919) % 97) as f64 / 48.0 - 1.0)
+        .collect();
+    let dtype = hc_geom::backend::default_float_dtype(&device);
+    trainer.step(hc_geom::tensor::floats_to_tensor(
+        reals,
+        [2, c, r, r],
+        &device,
+        dtype,
+    ))?;
+    checkpoint::save(run, &trainer)?;
     Ok(())
 }
 
@@ -174,7 +198,7 @@ fn main() -> anyhow::Result<()> {
         .with_channel_max(8);
     let run = dir.join("run");
     std::fs::create_dir_all(&run)?;
-    save_config(&run, &TrainConfig::for_generator(small))?;
+    save_config(&run, &TrainConfig::for_generator(small.clone()))?;
     std::fs::rename(run.join("config.json"), dir.join("small-config.json"))?;
     std::fs::remove_dir(&run)?;
     let fixture = Path::new("crates/hc-invert/tests/data/blobs16");
@@ -194,6 +218,40 @@ fn main() -> anyhow::Result<()> {
         fixture.join("checkpoints/step-00001500/g_ema.bpk"),
         dir.join("blobs16-g_ema.bpk"),
     )?;
+    // `resume`: a tiny run's checkpoint (every record a trainer saves) as the target's
+    // fixture, and each record behind the byte that picks it as a seed.
+    let fixture_run = Path::new("fuzz/fixtures/tiny-run");
+    if !fixture_run.join("config.json").is_file() {
+        write_tiny_run(fixture_run, small)?;
+    }
+    let dir = folder(&out, "resume")?;
+    let step = fixture_run.join("checkpoints/step-00000001");
+    for (pick, name) in ["g", "d", "opt_g", "opt_d", "g_ema"].iter().enumerate() {
+        let mut bytes = vec![pick as u8];
+        bytes.extend(std::fs::read(step.join(format!("{name}.bpk")))?);
+        write_atomic(dir.join(format!("{name}.bpk")), &bytes)?;
+    }
+
+    // `layout`: the icosahedron's corner UVs as `.npy` (byte 0 even) and as an `.obj`
+    // (odd).
+    let dir = folder(&out, "layout")?;
+    let corners: Vec<f64> = uv_mesh
+        .corner_uvs()
+        .unwrap_or_default()
+        .iter()
+        .flatten()
+        .flat_map(|uv| [f64::from(uv.x), f64::from(uv.y)])
+        .collect();
+    let tmp = dir.join("layout.npy");
+    write_npy(
+        &tmp,
+        &ArrayD::from_shape_vec(IxDyn(&[mesh.num_faces(), 3, 2]), corners)?,
+    )?;
+    uv_map_seed(&dir, "icosahedron-npy", 0, &tmp)?;
+    let tmp = dir.join("layout.obj");
+    write_obj(&tmp, &uv_mesh)?;
+    uv_map_seed(&dir, "icosahedron-obj", 1, &tmp)?;
+
     println!("seeds written under {}", out.display());
     Ok(())
 }

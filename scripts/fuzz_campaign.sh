@@ -18,7 +18,7 @@ MAX_TIME=${MAX_TIME:-1800}
 # The targets write each input to a scratch file: on tmpfs, as on ext4 rewriting a file
 # flushes it to disk (auto_da_alloc) and caps a target at a few hundred executions/s.
 if [ -d /dev/shm ]; then export TMPDIR=${TMPDIR:-/dev/shm}; fi
-ALL=(obj ply npy npz png uv_map regions register_toml run_config normalization checkpoint)
+ALL=(obj ply npy npz png uv_map regions register_toml run_config normalization checkpoint resume layout)
 TARGETS=("${@:-${ALL[@]}}")
 
 # Input size bound per target: a few times the largest seed.
@@ -26,6 +26,7 @@ max_len() {
     case $1 in
         checkpoint) echo 100000 ;;
         npz | png | uv_map) echo 16384 ;;
+        resume) echo 65536 ;;
         *) echo 8192 ;;
     esac
 }
