@@ -40,22 +40,39 @@ for t in "${TARGETS[@]}"; do
     mkdir -p "corpus/$t" "artifacts/$t" "logs/$t"
     before=$(find "artifacts/$t" -type f | wc -l)
     start=$(date +%s)
-    # -jobs=1 -workers=1: one fuzzing process (libFuzzer then writes its log to fuzz-0.log
-    # in the working directory). A crash ends the run; its input is in artifacts/<target>/.
-    (cd "logs/$t" && "../../target/x86_64-unknown-linux-gnu/release/$t" \
-        "../../corpus/$t" "../../seeds/$t" \
-        -artifact_prefix="../../artifacts/$t/" \
-        -runs="$RUNS" -max_total_time="$MAX_TIME" -max_len="$(max_len "$t")" \
-        -rss_limit_mb=2048 -timeout=10 -jobs=1 -workers=1 -print_final_stats=1 \
-        >/dev/null 2>&1) || true
+    execs=0
+    : >"logs/$t.log"
+    # Targets that build networks on burn's autodiff backend leak there (about 135 KB per
+    # `resume`, burn's tracked-parameter graph; one load per process in the CLI): they run
+    # in processes of `chunk` inputs each on the same corpus, so the leak never reaches
+    # the RSS limit. The others run in one process.
+    chunk=$RUNS
+    if [ "$t" = resume ]; then chunk=5000; fi
+    while [ "$execs" -lt "$RUNS" ]; do
+        left=$((MAX_TIME - ($(date +%s) - start)))
+        [ "$left" -gt 0 ] || break
+        runs=$((RUNS - execs < chunk ? RUNS - execs : chunk))
+        # -jobs=1 -workers=1: one fuzzing process (libFuzzer then writes its log to
+        # fuzz-0.log in the working directory). A crash ends the run; its input is in
+        # artifacts/<target>/.
+        (cd "logs/$t" && "../../target/x86_64-unknown-linux-gnu/release/$t" \
+            "../../corpus/$t" "../../seeds/$t" \
+            -artifact_prefix="../../artifacts/$t/" \
+            -runs="$runs" -max_total_time="$left" -max_len="$(max_len "$t")" \
+            -rss_limit_mb=2048 -timeout=10 -jobs=1 -workers=1 -print_final_stats=1 \
+            >/dev/null 2>&1) || true
+        log="logs/$t/fuzz-0.log"
+        cat "$log" >>"logs/$t.log"
+        n=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | tail -1 | grep -o '[0-9]*$' || true)
+        if [ -z "$n" ]; then
+            # A crash skips the final stats: take the last progress line, and stop.
+            n=$(grep -o '^#[0-9]*' "$log" | tail -1 | tr -d '#' || echo 0)
+            execs=$((execs + n))
+            break
+        fi
+        execs=$((execs + n))
+    done
     wall=$(($(date +%s) - start))
-    log="logs/$t/fuzz-0.log"
-    cp "$log" "logs/$t.log"
-    execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | tail -1 | grep -o '[0-9]*$' || true)
-    if [ -z "$execs" ]; then
-        # A crash skips the final stats: take the last progress line.
-        execs=$(grep -o '^#[0-9]*' "$log" | tail -1 | tr -d '#' || echo 0)
-    fi
     after=$(find "artifacts/$t" -type f | wc -l)
     corpus=$(find "corpus/$t" -type f | wc -l)
     rate=$((execs / (wall > 0 ? wall : 1)))
