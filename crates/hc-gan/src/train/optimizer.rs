@@ -75,7 +75,8 @@ impl<O: Optimizer> DynOptimizer for RestoreOn<O> {
 /// record against them: burn's loader takes the record on trust and panics on a state
 /// tensor without a parameter id, and a state of another rank or shape than its parameter
 /// would fail only inside a later step. Every state tensor must name a parameter of
-/// `module` and have its shape and dtype and a byte length that fits them; every
+/// `module` (by its id and by its name's `ID.` prefix, which is what burn files it under)
+/// and have its shape and dtype and a byte length that fits them; every
 /// per-parameter scalar must name a parameter of `module` and a rank scalar must be its
 /// rank. Errors name the file.
 pub fn load_module_optimizer<M: Module>(
@@ -107,6 +108,13 @@ pub fn load_module_optimizer<M: Module>(
         let (name, dtype, shape, id, bytes) =
             tensor.into_parts().map_err(|e| bad(e.to_string()))?;
         let id = id.ok_or_else(|| bad(format!("tensor `{name}` names no parameter")))?;
+        // burn files a state tensor under the parameter its name starts with, not under its
+        // id: both must be the same parameter.
+        if name.split_once('.').map(|(prefix, _)| prefix) != Some(id.to_string().as_str()) {
+            return Err(bad(format!(
+                "tensor `{name}` is filed under parameter {id}"
+            )));
+        }
         let (want, want_dtype) = params.get(&id).ok_or_else(|| {
             bad(format!(
                 "tensor `{name}` is for no parameter of the network"
