@@ -198,6 +198,8 @@ fn png_maps_read_in_working_units_by_train_invert_and_sample() {
             "1",
         ]);
         assert_clean_failure(&invert, "normalization.json");
+        // A new folder: `samples/` holds the heads above, and sample refuses it.
+        let sample_out = tmp.join("samples-bad-stats");
         let sample = headcraft(&[
             "sample",
             "--run",
@@ -205,7 +207,7 @@ fn png_maps_read_in_working_units_by_train_invert_and_sample() {
             "--count",
             "1",
             "--out",
-            s(&dir),
+            s(&sample_out),
             "--coarse",
             "--levels",
             "1",
@@ -213,5 +215,6 @@ fn png_maps_read_in_working_units_by_train_invert_and_sample() {
             "0",
         ]);
         assert_clean_failure(&sample, "normalization.json");
+        assert!(!sample_out.exists(), "a failed sample writes nothing");
     }
 }
