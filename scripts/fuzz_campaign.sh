@@ -53,8 +53,7 @@ for t in "${TARGETS[@]}"; do
         [ "$left" -gt 0 ] || break
         runs=$((RUNS - execs < chunk ? RUNS - execs : chunk))
         # -jobs=1 -workers=1: one fuzzing process (libFuzzer then writes its log to
-        # fuzz-0.log in the working directory). A crash ends the run; its input is in
-        # artifacts/<target>/.
+        # fuzz-0.log in the working directory).
         (cd "logs/$t" && "../../target/x86_64-unknown-linux-gnu/release/$t" \
             "../../corpus/$t" "../../seeds/$t" \
             -artifact_prefix="../../artifacts/$t/" \
@@ -65,12 +64,12 @@ for t in "${TARGETS[@]}"; do
         cat "$log" >>"logs/$t.log"
         n=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | tail -1 | grep -o '[0-9]*$' || true)
         if [ -z "$n" ]; then
-            # A crash skips the final stats: take the last progress line, and stop.
+            # No final stats (a hard abort): take the last progress line.
             n=$(grep -o '^#[0-9]*' "$log" | tail -1 | tr -d '#' || echo 0)
-            execs=$((execs + n))
-            break
         fi
         execs=$((execs + n))
+        # A crash or out-of-memory ends the target's run (its input is in artifacts/).
+        if grep -q '^==[0-9]*== ERROR: libFuzzer' "$log"; then break; fi
     done
     wall=$(($(date +%s) - start))
     after=$(find "artifacts/$t" -type f | wc -l)
