@@ -336,3 +336,74 @@ fn a_synth_dataset_feeds_the_registration() {
     assert!(largest > 0.0 && map.data().iter().all(|x| x.is_finite()));
     assert!(map.data().iter().any(|x| x.abs() > 0.1 * largest));
 }
+
+/// A reference set (`CoarseHeads::Omitted`) ships no coarse head, and `fit_coarse_head`
+/// makes one of its scans ready to register: a fit (not the truth's copy) beside the scan,
+/// never written over an existing one.
+#[test]
+fn a_reference_set_ships_no_coarse_heads_until_one_is_fitted() {
+    use hc_optim::head::HeadModelSpec;
+    use headcraft::pipeline::synth::{
+        CoarseHeads, SynthOptions, fit_coarse_head, write_dataset_with,
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("reference");
+    let model = HeadModelSpec::Procedural { coarse: true };
+    let options = SynthOptions {
+        count: 2,
+        out: out.clone(),
+        seed: 4,
+        expressions: 1,
+        pixel_mm: 4.0,
+        noise_mm: 0.2,
+        dense_levels: 1,
+        model: model.clone(),
+        coarse: CoarseHeads::Omitted,
+    };
+    let device = burn::tensor::Device::flex();
+    let mut leaves = Vec::new();
+    let summary = write_dataset_with(
+        &options,
+        &device,
+        &headcraft::pipeline::progress::Quiet,
+        &mut |w| {
+            assert!(
+                w.coarse.is_none(),
+                "{}: a coarse head was handed out",
+                w.name
+            );
+            leaves.push(w.leaf.to_path_buf());
+            Ok(())
+        },
+    )
+    .unwrap();
+    assert_eq!(summary.scans, 2);
+    for leaf in &leaves {
+        assert!(leaf.join("gt_flame.ply").is_file() && leaf.join("scan.ply").is_file());
+        assert!(!leaf.join("flame.ply").exists(), "{}", leaf.display());
+    }
+    let fitted = fit_coarse_head(&model, 20, &leaves[0], &device).unwrap();
+    let written = hc_geom::io::read_mesh(leaves[0].join("flame.ply")).unwrap();
+    let truth = hc_geom::io::read_mesh(leaves[0].join("gt_flame.ply")).unwrap();
+    assert_eq!(written.num_vertices(), truth.num_vertices());
+    assert!(leaves[0].join("fit.json").is_file());
+    let gap = fitted
+        .positions()
+        .iter()
+        .zip(truth.positions())
+        .map(|(a, b)| a.distance(*b))
+        .fold(0.0f32, f32::max);
+    assert!(gap > 1e-6, "the fit is the truth itself");
+    // Written as returned, and refused a second time (the file is left alone).
+    for (a, b) in written.positions().iter().zip(fitted.positions()) {
+        assert!(a.distance(*b) < 1e-6);
+    }
+    let before = std::fs::read(leaves[0].join("flame.ply")).unwrap();
+    let err = fit_coarse_head(&model, 20, &leaves[0], &device).unwrap_err();
+    assert!(
+        format!("{err:#}").contains("already has a coarse head"),
+        "{err:#}"
+    );
+    assert_eq!(std::fs::read(leaves[0].join("flame.ply")).unwrap(), before);
+    assert!(!leaves[1].join("flame.ply").exists());
+}

@@ -63,6 +63,7 @@ impl Report for SynthSummary {
             match self.coarse {
                 CoarseHeads::Fitted { .. } => "fitted",
                 CoarseHeads::Truth => "from the ground truth",
+                CoarseHeads::Omitted => "omitted",
             }
         )
     }

@@ -34,7 +34,9 @@ use crate::pipeline::eval::metrics_json;
 use crate::pipeline::heads::HeadTemplate;
 use crate::pipeline::progress::ProgressSink;
 use crate::pipeline::register::{DatasetSummary, register_dataset, synthetic_dataset_options};
-use crate::pipeline::synth::{CoarseHeads, SynthOptions, write_dataset, write_dataset_with};
+use crate::pipeline::synth::{
+    CoarseHeads, SynthOptions, fit_coarse_head, write_dataset, write_dataset_with,
+};
 use hc_optim::head::HeadModelSpec;
 
 /// Settings presets: `fast` runs in minutes on 2 CPU cores; `paper` uses the paper's
@@ -227,38 +229,61 @@ pub fn run(
     )?;
 
     let heldout = output.stage("heldout")?;
+    // The held-out set ships no coarse heads: only its first scan is registered (the UV
+    // inversion's map) and inverted (the 3D route), so only that one is fitted, below.
     let heldout_options = SynthOptions {
         count: settings.subjects.max(2),
+        coarse: CoarseHeads::Omitted,
         ..settings.synth_options(heldout.clone(), settings.seed.wrapping_add(1000))
     };
     // The held-out truths (Table 1's reference) and the first scan (the 3D inversion's
     // observation), kept as they are written, in the order of a `<subject>/<expression>`
     // folder walk (as `eval` reads a dataset).
     let mut reference: Vec<(String, TriMesh)> = Vec::new();
-    let mut first_heldout_scan: Option<(String, inversion::HeldOutScan)> = None;
+    let mut first_heldout: Option<(String, PathBuf, TriMesh, TriMesh)> = None;
     write_dataset_with(&heldout_options, &plain, progress, &mut |written| {
         reference.push((
             written.name.to_string(),
             written.synthetic.displaced.clone(),
         ));
-        if first_heldout_scan
+        if first_heldout
             .as_ref()
-            .is_none_or(|(name, _)| written.name < name.as_str())
+            .is_none_or(|(name, ..)| written.name < name.as_str())
         {
-            let scan = inversion::HeldOutScan {
-                leaf: written.leaf.to_path_buf(),
-                scan: written.synthetic.scan.mesh.clone(),
-                coarse: written.coarse.clone(),
-                truth: written.synthetic.displaced.clone(),
-            };
-            first_heldout_scan = Some((written.name.to_string(), scan));
+            first_heldout = Some((
+                written.name.to_string(),
+                written.leaf.to_path_buf(),
+                written.synthetic.scan.mesh.clone(),
+                written.synthetic.displaced.clone(),
+            ));
         }
         Ok(())
     })
     .context("synthesising the held-out set")?;
     reference.sort_by(|a, b| a.0.cmp(&b.0));
     let reference: Vec<TriMesh> = reference.into_iter().map(|(_, m)| m).collect();
-    let (_, first_heldout_scan) = first_heldout_scan.context("the held-out set has no scan")?;
+    let (_, leaf, scan, truth) = first_heldout.context("the held-out set has no scan")?;
+    let fit_iterations = match settings.coarse {
+        CoarseHeads::Fitted { iterations } => Some(iterations),
+        CoarseHeads::Truth | CoarseHeads::Omitted => None,
+    };
+    let coarse = match fit_iterations {
+        Some(iterations) => fit_coarse_head(&settings.model, iterations, &leaf, &plain)
+            .context("fitting the held-out scan")?,
+        // The oracle: the truth as the coarse head, as the training scans have it.
+        None => {
+            let truth_head = leaf.join("gt_flame.ply");
+            std::fs::copy(&truth_head, leaf.join("flame.ply"))
+                .with_context(|| format!("copying {}", truth_head.display()))?;
+            hc_geom::io::read_mesh(&truth_head)?
+        }
+    };
+    let first_heldout_scan = inversion::HeldOutScan {
+        leaf,
+        scan,
+        coarse,
+        truth,
+    };
     // One held-out scan registered like the training scans: the map the UV inversion
     // completes (never seen by the GAN or the PCA).
     let heldout_registrations = output.stage("heldout_registration")?;

@@ -51,6 +51,9 @@ pub enum CoarseHeads {
     Fitted { iterations: usize },
     /// The ground truth itself: an oracle, for ablations only.
     Truth,
+    /// No `flame.ply`: a set that serves only as an evaluation reference (its ground truth),
+    /// never registered, so no fit is spent on it (see [`fit_coarse_head`] to fit one scan).
+    Omitted,
 }
 
 impl CoarseHeads {
@@ -121,8 +124,9 @@ pub struct WrittenScan<'a> {
     pub leaf: &'a Path,
     /// The scan and its ground truth (`scan.ply`, `gt_flame.ply`, `gt_dense.ply`, …).
     pub synthetic: &'a SyntheticScan,
-    /// The coarse head shipped as `flame.ply` (a fit, or the truth under the oracle).
-    pub coarse: &'a TriMesh,
+    /// The coarse head shipped as `flame.ply` (a fit, or the truth under the oracle);
+    /// `None` under [`CoarseHeads::Omitted`].
+    pub coarse: Option<&'a TriMesh>,
 }
 
 /// [`write_dataset`], handing every scan to `observe` right after it is written (in
@@ -218,7 +222,7 @@ fn generate(
                 name: &name,
                 leaf: &final_leaf,
                 synthetic: &sample,
-                coarse: &coarse,
+                coarse: coarse.as_ref(),
             })?;
             samples.push(name);
         }
@@ -241,8 +245,8 @@ fn generate(
 }
 
 /// The leaf's `flame.ply`: a fit to its `scan.ply` and `landmarks.npy` (with its
-/// `fit.json`), or a copy of `gt_flame.ply`; returns that head. `final_leaf` is where
-/// `leaf` will be once the dataset is in place (what `fit.json` records).
+/// `fit.json`), a copy of `gt_flame.ply`, or nothing; returns that head. `final_leaf` is
+/// where `leaf` will be once the dataset is in place (what `fit.json` records).
 fn write_coarse_head(
     model: &AnyHeadModel,
     coarse: CoarseHeads,
@@ -250,24 +254,57 @@ fn write_coarse_head(
     leaf: &Path,
     final_leaf: &Path,
     device: &Device,
-) -> anyhow::Result<TriMesh> {
+) -> anyhow::Result<Option<TriMesh>> {
     match coarse {
         CoarseHeads::Truth => {
             let truth = std::fs::read(leaf.join("gt_flame.ply"))
                 .with_context(|| format!("reading {}", leaf.join("gt_flame.ply").display()))?;
             hc_geom::io::write_atomic(leaf.join("flame.ply"), &truth)?;
-            Ok(sample.coarse.clone())
+            Ok(Some(sample.coarse.clone()))
         }
         CoarseHeads::Fitted { iterations } => {
-            let options = FitOptions {
-                iterations,
-                ..FitOptions::new(leaf.join("scan.ply"))
-            };
-            let mut fitted = fit_scan(model, &options, device, &Quiet)?;
-            fitted.summary.scan = final_leaf.join("scan.ply");
-            fitted.summary.out = final_leaf.to_path_buf();
-            write_fitted_head(leaf, &fitted)?;
-            Ok(fitted.fit.mesh)
+            fit_into(model, iterations, leaf, final_leaf, device).map(Some)
         }
+        CoarseHeads::Omitted => Ok(None),
     }
+}
+
+/// Fit `model` to the scan of a dataset leaf written under [`CoarseHeads::Omitted`] (its
+/// `scan.ply` and `landmarks.npy`, `fit`'s defaults with `iterations` surface iterations),
+/// write the fit as the leaf's `flame.ply` with its `fit.json`, and return it: one scan of
+/// a reference set made ready to register. A leaf that already has a `flame.ply` is refused.
+pub fn fit_coarse_head(
+    model: &HeadModelSpec,
+    iterations: usize,
+    leaf: &Path,
+    device: &Device,
+) -> anyhow::Result<TriMesh> {
+    let existing = leaf.join("flame.ply");
+    if existing.exists() {
+        anyhow::bail!(
+            "{}: the scan already has a coarse head; refusing to replace it",
+            existing.display()
+        );
+    }
+    let model = super::load_model(model, device)?;
+    fit_into(&model, iterations, leaf, leaf, device)
+}
+
+/// The fit behind [`CoarseHeads::Fitted`], written into `leaf` (to be found at `final_leaf`).
+fn fit_into(
+    model: &AnyHeadModel,
+    iterations: usize,
+    leaf: &Path,
+    final_leaf: &Path,
+    device: &Device,
+) -> anyhow::Result<TriMesh> {
+    let options = FitOptions {
+        iterations,
+        ..FitOptions::new(leaf.join("scan.ply"))
+    };
+    let mut fitted = fit_scan(model, &options, device, &Quiet)?;
+    fitted.summary.scan = final_leaf.join("scan.ply");
+    fitted.summary.out = final_leaf.to_path_buf();
+    write_fitted_head(leaf, &fitted)?;
+    Ok(fitted.fit.mesh)
 }

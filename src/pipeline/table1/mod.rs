@@ -390,7 +390,8 @@ pub fn run(
             out.join("reference_data"),
             options.reference_subjects,
             options.reference_seed(),
-            CoarseHeads::Truth,
+            // The reference is only ever compared with: no coarse heads to fit or to leak.
+            CoarseHeads::Omitted,
         ),
         &plain,
         progress,

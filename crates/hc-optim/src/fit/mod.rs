@@ -34,11 +34,11 @@
 //! negative weights and identity trade off and the face ends ~2× further from the truth.
 
 use burn::optim::{AdamConfig, Optimizer};
-use burn::tensor::{Device, Tensor};
+use burn::tensor::{Device, Int, Tensor};
 use glam::{Quat, Vec3};
 use hc_geom::loss::{FixedSurface, MovingSurface, Reduction, geman_mcclure};
 use hc_geom::spatial::PointIndex;
-use hc_geom::tensor::{floats_to_tensor, points_to_tensor, tensor_to_f64};
+use hc_geom::tensor::{floats_to_tensor, indices_to_tensor, points_to_tensor, tensor_to_f64};
 use hc_geom::{GeomError, TriMesh};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
@@ -394,16 +394,23 @@ pub fn fit_head(
         .template()
         .regions
         .mask(&visible_names(model, &HIDDEN_REGIONS), nv)?;
-    let vertex_weights = if region_mask.is_none() && !hidden.contains(&true) {
+    // Only those vertices are searched for: the others (ICT's mouth and eyeballs are over
+    // half its vertices, deep inside the scan) would cost the most expensive queries of the
+    // fit for a zero weight. Selecting them is the 0/1-weighted mean exactly.
+    let seen_vertices: Option<Tensor<1, Int>> = if region_mask.is_none() && !hidden.contains(&true)
+    {
         None
     } else {
-        let w = (0..nv)
-            .map(|v| {
-                let on = region_mask.as_ref().is_none_or(|m| m[v]) && !hidden[v];
-                f64::from(u8::from(on))
-            })
+        let seen: Vec<u32> = (0..nv)
+            .filter(|&v| region_mask.as_ref().is_none_or(|m| m[v]) && !hidden[v])
+            .map(|v| v as u32)
             .collect();
-        Some(floats_to_tensor(w, [nv], &device, dtype))
+        if seen.is_empty() {
+            return Err(OptimError::InvalidArgument(
+                "the fit's surface regions leave no model vertex for the model → scan term".into(),
+            ));
+        }
+        Some(indices_to_tensor(&seen, &device))
     };
     let template_faces = model.template().mesh.faces().to_vec();
     // Weighted mean of the Geman–McClure kernel of squared distances (m²).
@@ -467,23 +474,29 @@ pub fn fit_head(
                 1,
                 gm(s2m.distance, sample_weights)?.mul_scalar(config.scan_to_model_weight),
             ));
+            let seen = match &seen_vertices {
+                Some(ix) => v2.clone().select(0, ix.clone()),
+                None => v2.clone(),
+            };
             let m2s = match (&fixed, &point_index) {
-                (Some(f), _) => f.distances(&v2, None, Reduction::None)?.distance,
+                (Some(f), _) => f.distances(&seen, None, Reduction::None)?.distance,
                 (None, Some(index)) => {
-                    let q = hc_geom::tensor::tensor_to_points(v2.clone().detach())?;
+                    let q = hc_geom::tensor::tensor_to_points(seen.clone().detach())?;
                     let nn: Vec<Vec3> = q
                         .iter()
                         .map(|p| scan_m.positions()[index.nearest(*p).index as usize])
                         .collect();
                     let c = points_to_tensor(&nn, &device, dtype);
-                    hc_geom::loss::point_to_fixed_surface_distance(&v2, &c, None, Reduction::None)?
+                    hc_geom::loss::point_to_fixed_surface_distance(
+                        &seen,
+                        &c,
+                        None,
+                        Reduction::None,
+                    )?
                 }
                 _ => unreachable!("one of the scan indices exists"),
             };
-            terms.push((
-                2,
-                gm(m2s, vertex_weights.clone())?.mul_scalar(config.model_to_scan_weight),
-            ));
+            terms.push((2, gm(m2s, None)?.mul_scalar(config.model_to_scan_weight)));
         }
         let prior = (xg.clone().powi_scalar(2) * prior_t.clone()).sum()
             + (p.clone().powi_scalar(2) * jaw_t.clone())
