@@ -180,6 +180,7 @@ fn main() -> anyhow::Result<()> {
         file: "regions.json".into(),
         stage1: vec!["face".into()],
         stage2_frozen: vec!["eyes".into()],
+        unseen: Some(vec!["eyes".into()]),
     };
     options.layout = Some("template.obj".into());
     write_atomic(

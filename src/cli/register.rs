@@ -81,6 +81,11 @@ pub struct RegisterArgs {
         default_value = "left_ear,right_ear,left_eyeball,right_eyeball,inner_mouth"
     )]
     pub stage2_frozen: Vec<String>,
+    /// Regions inside the head that no scanner sees (comma-separated; empty: none): not
+    /// pulled to the scan by the data term, still matched by scan points. Default: those of
+    /// left_eyeball, right_eyeball, inner_mouth that the regions file has.
+    #[arg(long, value_delimiter = ',')]
+    pub unseen_regions: Option<Vec<String>>,
     /// Stage-1 UV mask (PNG, channel 0 ≥ 0.5 free; e.g.
     /// flame_uv_mask_stage1_allowed_no_face.png), read through --mask-layout.
     #[arg(long, requires_all = ["stage2_mask", "mask_layout"], conflicts_with = "regions")]
@@ -215,6 +220,10 @@ impl RegisterArgs {
                 file: file.clone(),
                 stage1: self.stage1_regions.clone(),
                 stage2_frozen: self.stage2_frozen.clone(),
+                unseen: self
+                    .unseen_regions
+                    .as_ref()
+                    .map(|names| names.iter().filter(|r| !r.is_empty()).cloned().collect()),
             };
         }
         Ok(o)

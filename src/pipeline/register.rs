@@ -31,7 +31,8 @@ use hc_geom::uv::{
     vertex_mask_from_uv_mask, write_map,
 };
 use hc_optim::register::{
-    LossRecord, Registration, RegistrationConfig, Scan, Stage, StageConfig, StageRun, WindowCheck,
+    LossRecord, Registration, RegistrationConfig, Scan, Stage, StageConfig, StageRun, UnfoldReport,
+    WindowCheck,
 };
 use serde::{Deserialize, Serialize};
 
@@ -48,11 +49,15 @@ pub enum StageMasks {
     Everywhere,
     /// Named vertex regions of the coarse template (e.g. `flame_regions.json`), carried to
     /// the dense mesh through the subdivision: stage 1 moves `stage1`; stage 2 moves
-    /// everything but `stage2_frozen`.
+    /// everything but `stage2_frozen`; `unseen` (parts inside the head) are no sources of
+    /// the data term's template → scan direction (`Registration::with_unseen`): these
+    /// regions (each must exist), or by default those of [`unseen_regions`] the file has.
     Regions {
         file: PathBuf,
         stage1: Vec<String>,
         stage2_frozen: Vec<String>,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        unseen: Option<Vec<String>>,
     },
     /// The official route: UV mask images (channel 0 ≥ 0.5 is free) read at each coarse
     /// vertex's UVs in `layout` (a `.npy` of face-corner UVs or an `.obj` with `vt` on the
@@ -62,6 +67,14 @@ pub enum StageMasks {
         stage1: PathBuf,
         stage2: PathBuf,
     },
+}
+
+/// The parts of a head inside it, which no scanner sees: the eyeballs and the mouth's
+/// inside (`hc_optim::head::model::HIDDEN_REGIONS`).
+pub fn unseen_regions() -> Vec<String> {
+    hc_optim::head::model::HIDDEN_REGIONS
+        .map(String::from)
+        .to_vec()
 }
 
 /// Everything a dataset registration needs besides the data.
@@ -243,6 +256,12 @@ pub struct ScanReport {
     pub stage1_checks: Vec<WindowCheck>,
     #[serde(skip_serializing_if = "Vec::is_empty", default)]
     pub stage2_checks: Vec<WindowCheck>,
+    /// The fold-over repair after each stage: faces flipped before and after, vertices
+    /// moved back (absent with `unfold_rounds = 0`).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub stage1_unfold: Option<UnfoldReport>,
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub stage2_unfold: Option<UnfoldReport>,
     /// Faces whose normal points against the template's (spikes fold faces over).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub flipped_face_fraction: Option<f64>,
@@ -301,7 +320,7 @@ pub fn register_scan(
         layout: dense_layout,
     } = dense_template(&coarse, options)
         .with_context(|| format!("subdividing {}", entry.dir.join("flame.ply").display()))?;
-    let (free1, free2) = stage_masks(
+    let (free1, free2, unseen) = stage_masks(
         &options.masks,
         &dense.operator,
         &coarse,
@@ -314,7 +333,8 @@ pub fn register_scan(
         &free2,
         &options.registration,
         device,
-    )?;
+    )?
+    .with_unseen(&unseen)?;
     let result = registration.run(&mut progress)?;
 
     let gt = entry.dir.join("gt_dense.ply");
@@ -380,6 +400,8 @@ pub fn register_scan(
             .and_then(|r| r.history.last().copied()),
         stage1_run: result.stage1.as_ref().map(|r| r.run),
         stage2_run: result.stage2.as_ref().map(|r| r.run),
+        stage1_unfold: result.stage1.as_ref().and_then(|r| r.unfold),
+        stage2_unfold: result.stage2.as_ref().and_then(|r| r.unfold),
         stage1_checks: result
             .stage1
             .as_ref()
@@ -482,6 +504,7 @@ pub fn synthetic_dataset_options(
             ]
             .map(String::from)
             .to_vec(),
+            unseen: None,
         },
         subdivision,
         layout: Some(data.join("template.obj")),
@@ -676,14 +699,16 @@ pub fn read_coarse_layout(path: &Path, coarse: &TriMesh) -> anyhow::Result<UvLay
     Ok(layout)
 }
 
+/// Per dense vertex: free in stage 1, free in stage 2, unseen (no source of the data term's
+/// template → scan direction).
 fn stage_masks(
     masks: &StageMasks,
     operator: &hc_geom::subdiv::SubdivisionOperator,
     coarse: &TriMesh,
     v: usize,
-) -> anyhow::Result<(Vec<bool>, Vec<bool>)> {
+) -> anyhow::Result<(Vec<bool>, Vec<bool>, Vec<bool>)> {
     match masks {
-        StageMasks::Everywhere => Ok((vec![true; v], vec![true; v])),
+        StageMasks::Everywhere => Ok((vec![true; v], vec![true; v], vec![false; v])),
         StageMasks::UvMasks {
             layout,
             stage1,
@@ -700,24 +725,39 @@ fn stage_masks(
                 regions.insert(name, ids);
             }
             let dense = operator.carry_regions(&regions)?;
-            Ok((dense.mask(&["stage1"], v)?, dense.mask(&["stage2"], v)?))
+            Ok((
+                dense.mask(&["stage1"], v)?,
+                dense.mask(&["stage2"], v)?,
+                vec![false; v],
+            ))
         }
         StageMasks::Regions {
             file,
             stage1,
             stage2_frozen,
+            unseen,
         } => {
             let coarse = VertexRegions::load_json(file, operator.num_coarse())?;
             let dense = operator.carry_regions(&coarse)?;
-            let stage1: Vec<&str> = stage1.iter().map(String::as_str).collect();
-            let stage2_frozen: Vec<&str> = stage2_frozen.iter().map(String::as_str).collect();
-            let free1 = dense
-                .mask(&stage1, v)
-                .with_context(|| format!("{}", file.display()))?;
-            let frozen = dense
-                .mask(&stage2_frozen, v)
-                .with_context(|| format!("{}", file.display()))?;
-            Ok((free1, frozen.iter().map(|f| !f).collect()))
+            let mask = |names: &[String]| -> anyhow::Result<Vec<bool>> {
+                let names: Vec<&str> = names.iter().map(String::as_str).collect();
+                dense
+                    .mask(&names, v)
+                    .with_context(|| format!("{}", file.display()))
+            };
+            let frozen = mask(stage2_frozen)?;
+            let unseen = match unseen {
+                Some(names) => names.clone(),
+                None => unseen_regions()
+                    .into_iter()
+                    .filter(|name| coarse.get(name).is_some())
+                    .collect(),
+            };
+            Ok((
+                mask(stage1)?,
+                frozen.iter().map(|f| !f).collect(),
+                mask(&unseen)?,
+            ))
         }
     }
 }

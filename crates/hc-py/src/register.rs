@@ -183,6 +183,7 @@ impl PyRegistrationConfig {
             normal_offsets: parse("normal_offsets", &self.normal_offsets, &NORMAL_OFFSETS)?,
             stage1: self.stage1.borrow(py).to_rust(),
             stage2: self.stage2.borrow(py).to_rust(),
+            unfold_rounds: RegistrationConfig::default().unfold_rounds,
         };
         config.validate().py()?;
         Ok(config)

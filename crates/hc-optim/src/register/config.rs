@@ -177,7 +177,14 @@ pub struct RegistrationConfig {
     pub normal_offsets: NormalOffsets,
     pub stage1: StageConfig,
     pub stage2: StageConfig,
+    /// After each stage, undo the faces it turned over ([`super::unfold`]): at most this many
+    /// halvings of the stage's offset at their corners, then the stage's start there. Not in
+    /// the paper; `0` turns it off (the paper's result).
+    pub unfold_rounds: usize,
 }
+
+/// Most halving rounds of the fold-over repair.
+pub const MAX_UNFOLD_ROUNDS: usize = 64;
 
 impl RegistrationConfig {
     /// A finite positive working scale and weak-regularisation factor, and valid stages
@@ -193,6 +200,12 @@ impl RegistrationConfig {
             return Err(OptimError::InvalidArgument(format!(
                 "weak_regularisation must be finite and non-negative, got {}",
                 self.weak_regularisation
+            )));
+        }
+        if self.unfold_rounds > MAX_UNFOLD_ROUNDS {
+            return Err(OptimError::InvalidArgument(format!(
+                "unfold_rounds must be at most {MAX_UNFOLD_ROUNDS}, got {}",
+                self.unfold_rounds
             )));
         }
         for (name, stage) in [("stage1", &self.stage1), ("stage2", &self.stage2)] {
@@ -217,6 +230,7 @@ impl Default for RegistrationConfig {
             normal_offsets: NormalOffsets::Scalar,
             stage1: StageConfig::paper_stage1(),
             stage2: StageConfig::paper_stage2(),
+            unfold_rounds: 8,
         }
     }
 }

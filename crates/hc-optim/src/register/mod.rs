@@ -9,6 +9,7 @@ mod scan;
 mod stage;
 mod throughput;
 mod two_stage;
+pub mod unfold;
 
 pub use config::{DataTerm, NormalOffsets, RegistrationConfig, StageConfig, Stages};
 pub use convergence::{Convergence, ConvergenceMonitor, WindowCheck};
@@ -16,3 +17,4 @@ pub use scan::Scan;
 pub use stage::{LossRecord, StageFitter};
 pub use throughput::StageRun;
 pub use two_stage::{Registration, RegistrationResult, Stage, StageResult};
+pub use unfold::{UnfoldReport, flipped_faces};

@@ -21,7 +21,7 @@ use serde::{Deserialize, Serialize};
 
 use super::config::{NormalOffsets, StageConfig};
 use super::convergence::{ConvergenceMonitor, WindowCheck};
-use super::data_term::DataTarget;
+use super::data_term::{DataTarget, SeenVertices};
 
 /// The weighted terms of one iteration (working units).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -52,6 +52,8 @@ pub(crate) enum Parametrisation {
 pub struct StageFitter<'a> {
     config: StageConfig,
     target: &'a DataTarget,
+    /// The sources of the template → scan direction (`None`: every vertex).
+    seen: Option<&'a SeenVertices>,
     faces: &'a FaceIndices,
     laplacian: &'a UniformLaplacian,
     /// The template's topology (positions replaced for the CPU-side normals).
@@ -79,6 +81,7 @@ impl<'a> StageFitter<'a> {
     pub(crate) fn new(
         config: &StageConfig,
         target: &'a DataTarget,
+        seen: Option<&'a SeenVertices>,
         faces: &'a FaceIndices,
         laplacian: &'a UniformLaplacian,
         template: &'a TriMesh,
@@ -128,6 +131,7 @@ impl<'a> StageFitter<'a> {
         Ok(StageFitter {
             config: config.clone(),
             target,
+            seen,
             faces,
             laplacian,
             template,
@@ -216,6 +220,7 @@ impl<'a> StageFitter<'a> {
             normals,
             c.max_dist2,
             c.max_normal_deviation,
+            self.seen,
             self.warm_start.then_some(&mut self.warm),
         )?;
         let edge = edge_loss_headcraft(&offsets, self.faces, Reduction::Mean)?;

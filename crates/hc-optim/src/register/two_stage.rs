@@ -14,10 +14,11 @@ use serde::{Deserialize, Serialize};
 
 use super::config::{NormalOffsets, RegistrationConfig};
 use super::convergence::WindowCheck;
-use super::data_term::DataTarget;
+use super::data_term::{DataTarget, SeenVertices};
 use super::scan::Scan;
 use super::stage::{LossRecord, Parametrisation, StageFitter, scaled_tensor};
 use super::throughput::StageRun;
+use super::unfold::{UnfoldReport, unfold};
 
 /// Which stage a progress report or a result belongs to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -37,6 +38,9 @@ pub struct StageResult {
     pub run: StageRun,
     /// The convergence rule's window checks (empty on the fixed schedule).
     pub checks: Vec<WindowCheck>,
+    /// The fold-over repair after the stage (`None` with `unfold_rounds = 0`); `offsets`
+    /// are the repaired ones.
+    pub unfold: Option<UnfoldReport>,
 }
 
 /// A finished registration.
@@ -57,6 +61,7 @@ pub struct Registration {
     stage1_free: Vec<bool>,
     stage2_free: Vec<bool>,
     target: DataTarget,
+    seen: Option<SeenVertices>,
     faces: FaceIndices,
     laplacian: UniformLaplacian,
     device: Device,
@@ -103,10 +108,27 @@ impl Registration {
             stage1_free: stage1_free.to_vec(),
             stage2_free: stage2_free.to_vec(),
             target,
+            seen: None,
             faces: FaceIndices::new(v, template.faces(), &device)?,
             laplacian: UniformLaplacian::new(v, template.faces(), &device)?,
             device,
         })
+    }
+
+    /// Mark the template vertices no scanner sees (`[V]`, e.g. the eyeballs and the mouth's
+    /// inside): they are no sources of the template → scan direction of the data term
+    /// (still targets of scan → template, and still moved where a stage frees them). All
+    /// `false` is the paper's term. Errors on a wrong length or when every vertex is unseen.
+    pub fn with_unseen(mut self, unseen: &[bool]) -> Result<Self, GeomError> {
+        let v = self.template.num_vertices();
+        if unseen.len() != v {
+            return Err(GeomError::ShapeMismatch(format!(
+                "the template has {v} vertices but the unseen mask has {}",
+                unseen.len()
+            )));
+        }
+        self.seen = SeenVertices::new(unseen, &self.device)?;
+        Ok(self)
     }
 
     fn base(&self, offsets: Option<&[Vec3]>) -> burn::tensor::Tensor<2> {
@@ -129,6 +151,7 @@ impl Registration {
         StageFitter::new(
             &self.config.effective_stage1(),
             &self.target,
+            self.seen.as_ref(),
             &self.faces,
             &self.laplacian,
             &self.template,
@@ -164,6 +187,7 @@ impl Registration {
         StageFitter::new(
             &self.config.stage2,
             &self.target,
+            self.seen.as_ref(),
             &self.faces,
             &self.laplacian,
             &self.template,
@@ -187,8 +211,10 @@ impl Registration {
         let (one, two) = self.config.runs();
         let v = self.template.num_vertices();
         let mut offsets = vec![Vec3::ZERO; v];
+        let rounds = self.config.unfold_rounds;
         let run_stage = |mut fitter: StageFitter<'_>,
                          stage: Stage,
+                         start_offsets: &[Vec3],
                          progress: &mut dyn FnMut(Stage, &LossRecord)|
          -> Result<StageResult, GeomError> {
             let mut history = Vec::with_capacity(fitter.iterations());
@@ -204,22 +230,31 @@ impl Registration {
                 fitter.converged(),
                 start.elapsed(),
             );
+            let mut offsets = fitter.offsets()?;
+            let unfold = if rounds > 0 {
+                let (repaired, report) = unfold(&self.template, start_offsets, &offsets, rounds)?;
+                offsets = repaired;
+                Some(report)
+            } else {
+                None
+            };
             Ok(StageResult {
-                offsets: fitter.offsets()?,
+                offsets,
                 history,
                 run,
                 checks: fitter.checks().to_vec(),
+                unfold,
             })
         };
         let stage1 = if one {
-            let r = run_stage(self.stage1()?, Stage::One, &mut progress)?;
+            let r = run_stage(self.stage1()?, Stage::One, &offsets, &mut progress)?;
             offsets = r.offsets.clone();
             Some(r)
         } else {
             None
         };
         let stage2 = if two {
-            let r = run_stage(self.stage2(&offsets)?, Stage::Two, &mut progress)?;
+            let r = run_stage(self.stage2(&offsets)?, Stage::Two, &offsets, &mut progress)?;
             offsets = r.offsets.clone();
             Some(r)
         } else {
