@@ -1,9 +1,9 @@
 //! Repair of fold-overs: faces a stage turned over are undone by pulling their vertices back
 //! toward where the stage started.
 //!
-//! A stage's offsets can flip small faces where the surface folds tightly (the lip line, the
-//! eyelid margins): both sides of a crease are pulled to the same scan points and the thin
-//! faces between them turn over, a fraction of a millimetre of motion. Such a face is not
+//! A stage's offsets can flip small faces where the surface folds tightly (on ICT's head,
+//! mostly the lips and around the eyes): both sides of a fold are pulled to the same scan
+//! points and the thin faces between them turn over, a fraction of a millimetre of motion. Such a face is not
 //! visible in the error, but it breaks normals, renders and the UV bake. [`unfold`] finds
 //! every face whose normal points against the template's, halves the stage's offset at its
 //! corners, and repeats (a halving can turn a neighbour over, which the next round sees),
