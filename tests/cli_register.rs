@@ -139,7 +139,13 @@ fn registers_a_dataset_a_bad_scan_fails_alone_and_resume_skips_finished_scans() 
         assert_eq!(c["input_vertices"], c["output_vertices"], "{c}");
         assert_eq!(c["input_faces"], c["output_faces"], "{c}");
         assert_eq!(scan["max_frozen_offset"].as_f64().unwrap(), 0.0);
-        assert!(scan["flipped_face_fraction"].as_f64().unwrap() < 1e-3);
+        // The fold-over repair runs after each stage and leaves no face turned over.
+        assert_eq!(scan["flipped_face_fraction"].as_f64().unwrap(), 0.0, "{id}");
+        for stage in ["stage1_unfold", "stage2_unfold"] {
+            let u = &scan[stage];
+            assert_eq!(u["flipped_after"], 0, "{id}: {u}");
+            assert!(u["rounds"].as_u64().unwrap() <= 8, "{id}: {u}");
+        }
         // The fixed schedule runs every iteration and records its pace.
         for (stage, budget) in [("stage1_run", 80), ("stage2_run", 40)] {
             let r = &scan[stage];
