@@ -508,3 +508,174 @@ fn schedule_flags_are_checked_naming_the_flag() {
         assert!(!out.exists(), "{extra:?}: nothing written");
     }
 }
+
+/// A scan as real ones come: the ICT head with shoulders (an ellipsoid around the base of the
+/// neck), 62 isolated vertices and a fin on an edge. Registered from its fitted coarse head,
+/// it stays as accurate as the same scan without them, turns no face over, and puts no
+/// frozen inner part (eyeballs, the mouth's inside) in front of the skin that was not there
+/// in the template already.
+#[test]
+fn a_scan_with_shoulders_and_debris_registers_like_the_clean_one() {
+    use hc_geom::io::{read_mesh, read_mesh_soup};
+    use hc_geom::spatial::MeshIndex;
+    use hc_geom::subdiv::SubdivisionParams;
+    use hc_optim::head::HeadModelSpec;
+    use headcraft::pipeline::dataset::Shard;
+    use headcraft::pipeline::progress::Quiet;
+    use headcraft::pipeline::register::{
+        dense_template, register_dataset, synthetic_dataset_options,
+    };
+    use headcraft::pipeline::synth::{CoarseHeads, SynthOptions, write_dataset};
+
+    let tmp = tempfile::tempdir().unwrap();
+    let clean = tmp.path().join("clean");
+    let options = SynthOptions {
+        count: 1,
+        out: clean.clone(),
+        seed: 11,
+        expressions: 1,
+        pixel_mm: 3.0,
+        noise_mm: 0.2,
+        dense_levels: 0,
+        model: HeadModelSpec::Ict,
+        coarse: CoarseHeads::Fitted { iterations: 60 },
+    };
+    let device = burn::tensor::Device::flex();
+    write_dataset(&options, &device, &Quiet).unwrap();
+    let leaf = Path::new("subject_000/neutral");
+
+    // The hostile copy: the same folder, the scan with shoulders and debris.
+    let hostile = tmp.path().join("hostile");
+    copy_tree(&clean, &hostile);
+    let scan = read_mesh_soup(clean.join(leaf).join("scan.ply")).unwrap();
+    let (mut p, mut f) = (scan.positions, scan.faces);
+    let neck_base = p.iter().map(|q| q.y).fold(f32::INFINITY, f32::min);
+    let torso = icosphere(4);
+    let base = p.len() as u32;
+    // Shoulders 44 cm wide whose top rises 2 cm above the neck's cut.
+    let centre = glam::Vec3::new(0.0, neck_base - 0.11, 0.0);
+    p.extend(
+        torso
+            .positions()
+            .iter()
+            .map(|q| centre + *q * glam::Vec3::new(0.22, 0.13, 0.12)),
+    );
+    f.extend(torso.faces().iter().map(|t| t.map(|i| i + base)));
+    p.extend((0..62).map(|k| glam::Vec3::new(0.4 + k as f32 * 1e-3, 0.4, 0.4)));
+    let [a, b, _] = f[7];
+    p.push((p[a as usize] + p[b as usize]) * 0.5 + glam::Vec3::splat(1e-3));
+    f.push([a, b, p.len() as u32 - 1]);
+    write_raw_ply(&hostile.join(leaf).join("scan.ply"), &p, &f);
+
+    let register_options = |data: &Path| {
+        synthetic_dataset_options(
+            data,
+            [120, 60],
+            SubdivisionParams::Adaptive {
+                max_edge: 0.8,
+                iterations: 1,
+            },
+            256,
+            32,
+        )
+    };
+    let register = |data: &Path| {
+        let out = data.with_extension("out");
+        let options = register_options(data);
+        let device = burn::tensor::Device::flex().autodiff();
+        let summary =
+            register_dataset(data, &out, Shard::ALL, false, &options, &device, &Quiet).unwrap();
+        let scan = summary.scans[0].clone();
+        assert_eq!(scan.status, "ok", "{:?}", scan.message);
+        (scan, out.join(leaf))
+    };
+    let (clean_report, clean_out) = register(&clean);
+    let (report, out) = register(&hostile);
+    let cleanup = report.scan_cleanup.as_ref().unwrap();
+    assert_eq!(cleanup.isolated_vertices, 62, "{cleanup:?}");
+    let error = |r: &headcraft::pipeline::register::ScanReport| {
+        r.error_mm.as_ref().unwrap().stage2.unwrap().truth.unwrap()
+    };
+    let (e, e_clean) = (error(&report), error(&clean_report));
+    eprintln!(
+        "accuracy / completeness, mm: clean {:.3} / {:.3}, hostile {:.3} / {:.3}",
+        e_clean.accuracy.mean, e_clean.completeness.mean, e.accuracy.mean, e.completeness.mean
+    );
+    assert!(
+        e.accuracy.mean <= e_clean.accuracy.mean * 1.1 + 0.1,
+        "shoulders pulled the head: {:.3} against {:.3} mm",
+        e.accuracy.mean,
+        e_clean.accuracy.mean
+    );
+    assert!(e.completeness.mean <= e_clean.completeness.mean * 1.1 + 0.1);
+    assert_eq!(report.flipped_face_fraction, Some(0.0));
+
+    // Frozen inner parts pushed out in front of the skin: inner vertices behind their
+    // closest outer-skin face in the template (or within 0.5 mm of it) that lie more than
+    // 0.5 mm on its outer side in the registration. The shoulders must add none.
+    let pushed_out = |dir: &Path, data: &Path| -> (usize, usize) {
+        let template = read_mesh(dir.join("template_dense.ply")).unwrap();
+        let registered = read_mesh(dir.join("registered.ply")).unwrap();
+        let n = template.num_vertices();
+        // The inner regions carried through the registration's own subdivision.
+        let coarse = read_mesh(data.join(leaf).join("flame.ply")).unwrap();
+        let dense = dense_template(&coarse, &register_options(data)).unwrap();
+        let regions =
+            VertexRegions::load_json(data.join("regions.json"), coarse.num_vertices()).unwrap();
+        let inner = dense
+            .subdivision
+            .operator
+            .carry_regions(&regions)
+            .unwrap()
+            .mask(&["left_eyeball", "right_eyeball", "inner_mouth"], n)
+            .unwrap();
+        let in_front = |mesh: &TriMesh| -> Vec<bool> {
+            let skin_faces: Vec<[u32; 3]> = mesh
+                .faces()
+                .iter()
+                .copied()
+                .filter(|t| t.iter().all(|&v| !inner[v as usize]))
+                .collect();
+            let skin = TriMesh::new(mesh.positions().to_vec(), skin_faces, None).unwrap();
+            let index = MeshIndex::build(&skin).unwrap();
+            let normals = hc_geom::mesh::face_normals(&skin);
+            (0..n)
+                .map(|v| {
+                    let q = mesh.positions()[v];
+                    let hit = index.closest_point(q);
+                    inner[v] && (q - hit.point).dot(normals[hit.face as usize]) > 5e-4
+                })
+                .collect()
+        };
+        let (before, after) = (in_front(&template), in_front(&registered));
+        let count = before
+            .iter()
+            .zip(&after)
+            .filter(|(b, a)| !**b && **a)
+            .count();
+        (count, inner.iter().filter(|&&i| i).count())
+    };
+    let ((pushed, inner), (pushed_clean, _)) =
+        (pushed_out(&out, &hostile), pushed_out(&clean_out, &clean));
+    eprintln!(
+        "inner vertices pushed in front of the skin: {pushed} of {inner} (clean scan: {pushed_clean})"
+    );
+    assert!(
+        pushed <= pushed_clean + inner / 1000,
+        "the shoulders pushed {pushed} inner vertices in front of the skin ({pushed_clean} without)"
+    );
+}
+
+/// Copy the folder `from` into the new folder `to`, files and subfolders.
+fn copy_tree(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for entry in std::fs::read_dir(from).unwrap() {
+        let entry = entry.unwrap();
+        let target = to.join(entry.file_name());
+        if entry.file_type().unwrap().is_dir() {
+            copy_tree(&entry.path(), &target);
+        } else {
+            std::fs::copy(entry.path(), target).unwrap();
+        }
+    }
+}
