@@ -107,7 +107,8 @@ impl PyStageConfig {
     }
 }
 
-/// Every knob of the two-stage registration, defaulting to the paper.
+/// Every knob of the two-stage registration, defaulting to the paper's (and the fold-over
+/// repair, which the paper has not: `unfold_rounds = 0` turns it off).
 #[pyclass(module = "headcraft._native", name = "RegistrationConfig")]
 pub struct PyRegistrationConfig {
     /// Working units per input unit (120 for FLAME metres).
@@ -131,6 +132,9 @@ pub struct PyRegistrationConfig {
     /// Stage 2's settings (a `StageConfig`).
     #[pyo3(get, set)]
     stage2: Py<PyStageConfig>,
+    /// Halving rounds of the fold-over repair after each stage (8; 0: none, the paper).
+    #[pyo3(get, set)]
+    unfold_rounds: usize,
 }
 
 fn parse<T>(attr: &str, value: &str, choices: &[(&str, T)]) -> PyResult<T>
@@ -183,7 +187,7 @@ impl PyRegistrationConfig {
             normal_offsets: parse("normal_offsets", &self.normal_offsets, &NORMAL_OFFSETS)?,
             stage1: self.stage1.borrow(py).to_rust(),
             stage2: self.stage2.borrow(py).to_rust(),
-            unfold_rounds: RegistrationConfig::default().unfold_rounds,
+            unfold_rounds: self.unfold_rounds,
         };
         config.validate().py()?;
         Ok(config)
@@ -204,6 +208,7 @@ impl PyRegistrationConfig {
             normal_offsets: name_of(d.normal_offsets, &NORMAL_OFFSETS),
             stage1: Py::new(py, PyStageConfig::from(d.stage1))?,
             stage2: Py::new(py, PyStageConfig::from(d.stage2))?,
+            unfold_rounds: d.unfold_rounds,
         })
     }
 

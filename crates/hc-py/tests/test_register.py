@@ -40,6 +40,7 @@ def test_config_defaults_are_the_paper():
     assert (c.stage2.learning_rate, c.stage2.chamfer_weight, c.stage2.edge_weight) == (
         3e-4, 20000.0, 20000.0)
     assert c.stage1.max_dist2 == 3.0 and c.stage2.max_dist2 == 1.0
+    assert c.unfold_rounds == 8  # the fold-over repair, not in the paper (0 turns it off)
     c.stage1.iterations = 7  # the attribute is the config's own object
     assert c.stage1.iterations == 7
     c.stage2 = hc.StageConfig(1)
@@ -55,6 +56,10 @@ def test_config_validation():
     c = hc.RegistrationConfig()
     c.stage1.learning_rate = -1.0
     with pytest.raises(ValueError, match="learning_rate"):
+        c.validate()
+    c = hc.RegistrationConfig()
+    c.unfold_rounds = 65
+    with pytest.raises(ValueError, match="unfold_rounds"):
         c.validate()
     with pytest.raises(ValueError):
         hc.StageConfig(3)
