@@ -17,8 +17,7 @@ use hc_geom::io::{
     write_ply, write_png,
 };
 use hc_geom::mesh::{
-    CleanupReport, PreparedScan, ScanCleanup, VertexRegions, face_normals, prepare_points,
-    prepare_soup,
+    CleanupReport, PreparedScan, ScanCleanup, VertexRegions, prepare_points, prepare_soup,
 };
 use hc_geom::metrics::{
     CoveredDistance, ReferenceSurface, TwoWayError, covered_scan_distance, two_way_error,
@@ -32,7 +31,7 @@ use hc_geom::uv::{
 };
 use hc_optim::register::{
     LossRecord, Registration, RegistrationConfig, Scan, Stage, StageConfig, StageRun, UnfoldReport,
-    WindowCheck,
+    WindowCheck, flipped_faces,
 };
 use serde::{Deserialize, Serialize};
 
@@ -345,12 +344,7 @@ pub fn register_scan(
         None
     };
     let stage_error = |offsets: &[Vec3]| -> anyhow::Result<StageError> {
-        let moved = template
-            .positions()
-            .iter()
-            .zip(offsets)
-            .map(|(p, d)| *p + *d);
-        let mesh = template.with_positions(moved.collect())?;
+        let mesh = template.displaced(offsets)?;
         let truth = match &truth {
             Some(t) => Some(two_way_error(&mesh, t)?.scaled(1000.0)),
             None => None,
@@ -412,7 +406,10 @@ pub fn register_scan(
             .as_ref()
             .map(|r| r.checks.clone())
             .unwrap_or_default(),
-        flipped_face_fraction: Some(flipped_fraction(&template, &result.registered)),
+        flipped_face_fraction: Some(
+            flipped_faces(&template, &result.offsets)?.len() as f64
+                / template.num_faces().max(1) as f64,
+        ),
         max_frozen_offset: Some(frozen_max),
         error_mm,
         scan_cleanup,
@@ -811,13 +808,6 @@ fn write_renders(path: &Path, template: &TriMesh, registered: &TriMesh) -> anyho
     let data: Vec<u16> = rows.iter().flat_map(|r| r.data.iter().copied()).collect();
     write_png(path, &Image::new(w, h, 1, 8, data)?)?;
     Ok(())
-}
-
-/// Fraction of faces whose normal in `registered` points against the one in `template`.
-fn flipped_fraction(template: &TriMesh, registered: &TriMesh) -> f64 {
-    let (a, b) = (face_normals(template), face_normals(registered));
-    let flipped = a.iter().zip(&b).filter(|(x, y)| x.dot(**y) < 0.0).count();
-    flipped as f64 / a.len().max(1) as f64
 }
 
 /// `loss.csv` (one row per iteration of each stage) and `loss.png` (total, data, edge and

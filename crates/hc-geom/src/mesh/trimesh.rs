@@ -127,6 +127,20 @@ impl TriMesh {
         TriMesh::new(positions, self.faces.clone(), self.corner_uvs.clone())
     }
 
+    /// The mesh with every vertex moved by its offset, `p_i + d_i` (`offsets` `[V]`): a
+    /// template plus its registration's offsets. Errors when the lengths differ.
+    pub fn displaced(&self, offsets: &[Vec3]) -> Result<Self> {
+        if offsets.len() != self.positions.len() {
+            return Err(GeomError::ShapeMismatch(format!(
+                "mesh has {} vertices, {} offsets",
+                self.positions.len(),
+                offsets.len()
+            )));
+        }
+        let moved = self.positions.iter().zip(offsets).map(|(p, d)| *p + *d);
+        self.with_positions(moved.collect())
+    }
+
     /// The same mesh with face-corner UVs replaced (or removed with `None`).
     pub fn with_corner_uvs(&self, corner_uvs: Option<Vec<[Vec2; 3]>>) -> Result<Self> {
         TriMesh::new(self.positions.clone(), self.faces.clone(), corner_uvs)

@@ -260,14 +260,7 @@ impl Registration {
         } else {
             None
         };
-        let registered = self.template.with_positions(
-            self.template
-                .positions()
-                .iter()
-                .zip(&offsets)
-                .map(|(p, d)| *p + *d)
-                .collect(),
-        )?;
+        let registered = self.template.displaced(&offsets)?;
         Ok(RegistrationResult {
             stage1,
             stage2,

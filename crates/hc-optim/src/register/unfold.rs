@@ -3,8 +3,8 @@
 //!
 //! A stage's offsets can flip small faces where the surface folds tightly (on ICT's head,
 //! mostly the lips and around the eyes): both sides of a fold are pulled to the same scan
-//! points and the thin faces between them turn over, a fraction of a millimetre of motion. Such a face is not
-//! visible in the error, but it breaks normals, renders and the UV bake. [`unfold`] finds
+//! points and the thin faces between them turn over, a fraction of a millimetre of motion.
+//! Such a face is not visible in the error, but it breaks normals, renders and the UV bake. [`unfold`] finds
 //! every face whose normal points against the template's, halves the stage's offset at its
 //! corners, and repeats (a halving can turn a neighbour over, which the next round sees),
 //! then puts the corners still on a flipped face back where the stage started. Vertices on
@@ -34,10 +34,19 @@ pub struct UnfoldReport {
 /// The faces of `template` moved by `offsets` (`[V]`) whose normal points against the
 /// template's own (`n_moved · n_template < 0`, as `flipped_face_fraction` counts them).
 pub fn flipped_faces(template: &TriMesh, offsets: &[Vec3]) -> Result<Vec<usize>, GeomError> {
-    let moved = moved(template, offsets)?;
-    let (a, b) = (face_normals(template), face_normals(&moved));
-    Ok(a.iter()
-        .zip(&b)
+    flipped_against(&face_normals(template), template, offsets)
+}
+
+/// [`flipped_faces`] with the template's face normals `reference` (`[F]`) given.
+fn flipped_against(
+    reference: &[Vec3],
+    template: &TriMesh,
+    offsets: &[Vec3],
+) -> Result<Vec<usize>, GeomError> {
+    let moved = face_normals(&template.displaced(offsets)?);
+    Ok(reference
+        .iter()
+        .zip(&moved)
         .enumerate()
         .filter(|(_, (x, y))| x.dot(**y) < 0.0)
         .map(|(f, _)| f)
@@ -47,9 +56,9 @@ pub fn flipped_faces(template: &TriMesh, offsets: &[Vec3]) -> Result<Vec<usize>,
 /// Undo the fold-overs of a stage that moved `template + start` to `template + offsets`
 /// (both `[V]`): at most `max_rounds` rounds, each halving `offsets − start` at every corner
 /// of a flipped face; then the corners still on one get `start` (repeated while that turns
-/// neighbours over). Returns the repaired offsets
-/// and what was done. `max_rounds = 0` only puts the corners of flipped faces back at
-/// `start`. Faces flipped at `start` itself stay flipped.
+/// neighbours over). Returns the repaired offsets and what was done. `max_rounds = 0` only
+/// puts the corners of flipped faces back at `start`. Faces flipped at `start` itself stay
+/// flipped.
 pub fn unfold(
     template: &TriMesh,
     start: &[Vec3],
@@ -63,8 +72,9 @@ pub fn unfold(
             start.len()
         )));
     }
+    let reference = face_normals(template);
     let mut current = offsets.to_vec();
-    let mut flipped = flipped_faces(template, &current)?;
+    let mut flipped = flipped_against(&reference, template, &current)?;
     let mut report = UnfoldReport {
         flipped_before: flipped.len(),
         ..UnfoldReport::default()
@@ -85,7 +95,7 @@ pub fn unfold(
             touched[i] = true;
         }
         report.rounds += 1;
-        flipped = flipped_faces(template, &current)?;
+        flipped = flipped_against(&reference, template, &current)?;
     }
     // Putting a corner back can turn a neighbour over: repeat until no corner of a flipped
     // face has an offset left to take back (a few passes; bounded all the same).
@@ -101,7 +111,7 @@ pub fn unfold(
         if !changed {
             break;
         }
-        flipped = flipped_faces(template, &current)?;
+        flipped = flipped_against(&reference, template, &current)?;
     }
     report.flipped_after = flipped.len();
     report.vertices_moved = touched
@@ -110,25 +120,6 @@ pub fn unfold(
         .filter(|(t, (a, b))| **t && a != b)
         .count();
     Ok((current, report))
-}
-
-/// `template` with `offsets` (`[V]`) added.
-fn moved(template: &TriMesh, offsets: &[Vec3]) -> Result<TriMesh, GeomError> {
-    let v = template.num_vertices();
-    if offsets.len() != v {
-        return Err(GeomError::ShapeMismatch(format!(
-            "the template has {v} vertices but {} offsets",
-            offsets.len()
-        )));
-    }
-    template.with_positions(
-        template
-            .positions()
-            .iter()
-            .zip(offsets)
-            .map(|(p, d)| *p + *d)
-            .collect(),
-    )
 }
 
 #[cfg(test)]
