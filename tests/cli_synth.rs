@@ -337,14 +337,14 @@ fn a_synth_dataset_feeds_the_registration() {
     assert!(map.data().iter().any(|x| x.abs() > 0.1 * largest));
 }
 
-/// A reference set (`CoarseHeads::Omitted`) ships no coarse head, and `fit_coarse_head`
+/// A reference set (`CoarseHeads::Omitted`) ships no coarse head, and `add_coarse_head`
 /// makes one of its scans ready to register: a fit (not the truth's copy) beside the scan,
 /// never written over an existing one.
 #[test]
 fn a_reference_set_ships_no_coarse_heads_until_one_is_fitted() {
     use hc_optim::head::HeadModelSpec;
     use headcraft::pipeline::synth::{
-        CoarseHeads, SynthOptions, fit_coarse_head, write_dataset_with,
+        CoarseHeads, SynthOptions, add_coarse_head, write_dataset_with,
     };
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("reference");
@@ -382,7 +382,8 @@ fn a_reference_set_ships_no_coarse_heads_until_one_is_fitted() {
         assert!(leaf.join("gt_flame.ply").is_file() && leaf.join("scan.ply").is_file());
         assert!(!leaf.join("flame.ply").exists(), "{}", leaf.display());
     }
-    let fitted = fit_coarse_head(&model, 20, &leaves[0], &device).unwrap();
+    let fit = CoarseHeads::Fitted { iterations: 20 };
+    let fitted = add_coarse_head(&model, fit, &leaves[0], &device).unwrap();
     let written = hc_geom::io::read_mesh(leaves[0].join("flame.ply")).unwrap();
     let truth = hc_geom::io::read_mesh(leaves[0].join("gt_flame.ply")).unwrap();
     assert_eq!(written.num_vertices(), truth.num_vertices());
@@ -399,11 +400,20 @@ fn a_reference_set_ships_no_coarse_heads_until_one_is_fitted() {
         assert!(a.distance(*b) < 1e-6);
     }
     let before = std::fs::read(leaves[0].join("flame.ply")).unwrap();
-    let err = fit_coarse_head(&model, 20, &leaves[0], &device).unwrap_err();
+    let err = add_coarse_head(&model, fit, &leaves[0], &device).unwrap_err();
     assert!(
         format!("{err:#}").contains("already has a coarse head"),
         "{err:#}"
     );
     assert_eq!(std::fs::read(leaves[0].join("flame.ply")).unwrap(), before);
     assert!(!leaves[1].join("flame.ply").exists());
+    // The oracle's coarse head is the truth's copy; "omitted" has none to add.
+    assert!(add_coarse_head(&model, CoarseHeads::Omitted, &leaves[1], &device).is_err());
+    assert!(!leaves[1].join("flame.ply").exists());
+    let oracle = add_coarse_head(&model, CoarseHeads::Truth, &leaves[1], &device).unwrap();
+    assert_eq!(
+        std::fs::read(leaves[1].join("flame.ply")).unwrap(),
+        std::fs::read(leaves[1].join("gt_flame.ply")).unwrap()
+    );
+    assert_eq!(oracle.num_vertices(), truth.num_vertices());
 }

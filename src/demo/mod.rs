@@ -35,7 +35,7 @@ use crate::pipeline::heads::HeadTemplate;
 use crate::pipeline::progress::ProgressSink;
 use crate::pipeline::register::{DatasetSummary, register_dataset, synthetic_dataset_options};
 use crate::pipeline::synth::{
-    CoarseHeads, SynthOptions, fit_coarse_head, write_dataset, write_dataset_with,
+    CoarseHeads, SynthOptions, add_coarse_head, write_dataset, write_dataset_with,
 };
 use hc_optim::head::HeadModelSpec;
 
@@ -263,21 +263,10 @@ pub fn run(
     reference.sort_by(|a, b| a.0.cmp(&b.0));
     let reference: Vec<TriMesh> = reference.into_iter().map(|(_, m)| m).collect();
     let (_, leaf, scan, truth) = first_heldout.context("the held-out set has no scan")?;
-    let fit_iterations = match settings.coarse {
-        CoarseHeads::Fitted { iterations } => Some(iterations),
-        CoarseHeads::Truth | CoarseHeads::Omitted => None,
-    };
-    let coarse = match fit_iterations {
-        Some(iterations) => fit_coarse_head(&settings.model, iterations, &leaf, &plain)
-            .context("fitting the held-out scan")?,
-        // The oracle: the truth as the coarse head, as the training scans have it.
-        None => {
-            let truth_head = leaf.join("gt_flame.ply");
-            std::fs::copy(&truth_head, leaf.join("flame.ply"))
-                .with_context(|| format!("copying {}", truth_head.display()))?;
-            hc_geom::io::read_mesh(&truth_head)?
-        }
-    };
+    // The held-out scan's coarse head as the training scans have theirs (fitted, or the
+    // oracle's truth).
+    let coarse = add_coarse_head(&settings.model, settings.coarse, &leaf, &plain)
+        .context("the held-out scan's coarse head")?;
     let first_heldout_scan = inversion::HeldOutScan {
         leaf,
         scan,

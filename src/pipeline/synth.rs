@@ -52,7 +52,7 @@ pub enum CoarseHeads {
     /// The ground truth itself: an oracle, for ablations only.
     Truth,
     /// No `flame.ply`: a set that serves only as an evaluation reference (its ground truth),
-    /// never registered, so no fit is spent on it (see [`fit_coarse_head`] to fit one scan).
+    /// never registered, so no fit is spent on it (see [`add_coarse_head`] to ready one scan).
     Omitted,
 }
 
@@ -257,9 +257,7 @@ fn write_coarse_head(
 ) -> anyhow::Result<Option<TriMesh>> {
     match coarse {
         CoarseHeads::Truth => {
-            let truth = std::fs::read(leaf.join("gt_flame.ply"))
-                .with_context(|| format!("reading {}", leaf.join("gt_flame.ply").display()))?;
-            hc_geom::io::write_atomic(leaf.join("flame.ply"), &truth)?;
+            copy_truth(leaf)?;
             Ok(Some(sample.coarse.clone()))
         }
         CoarseHeads::Fitted { iterations } => {
@@ -269,13 +267,14 @@ fn write_coarse_head(
     }
 }
 
-/// Fit `model` to the scan of a dataset leaf written under [`CoarseHeads::Omitted`] (its
-/// `scan.ply` and `landmarks.npy`, `fit`'s defaults with `iterations` surface iterations),
-/// write the fit as the leaf's `flame.ply` with its `fit.json`, and return it: one scan of
-/// a reference set made ready to register. A leaf that already has a `flame.ply` is refused.
-pub fn fit_coarse_head(
+/// Give one scan of a dataset written under [`CoarseHeads::Omitted`] the coarse head
+/// `coarse` says (a fit of `model` to its `scan.ply` and `landmarks.npy`, with `fit.json`,
+/// or the oracle's copy of `gt_flame.ply`) as its `flame.ply`, and return it: one scan of a
+/// reference set made ready to register. A leaf that already has a `flame.ply` is refused,
+/// and so is [`CoarseHeads::Omitted`] itself.
+pub fn add_coarse_head(
     model: &HeadModelSpec,
-    iterations: usize,
+    coarse: CoarseHeads,
     leaf: &Path,
     device: &Device,
 ) -> anyhow::Result<TriMesh> {
@@ -286,8 +285,28 @@ pub fn fit_coarse_head(
             existing.display()
         );
     }
-    let model = super::load_model(model, device)?;
-    fit_into(&model, iterations, leaf, leaf, device)
+    match coarse {
+        CoarseHeads::Fitted { iterations } => {
+            let model = super::load_model(model, device)?;
+            fit_into(&model, iterations, leaf, leaf, device)
+        }
+        CoarseHeads::Truth => {
+            copy_truth(leaf)?;
+            Ok(hc_geom::io::read_mesh(leaf.join("gt_flame.ply"))?)
+        }
+        CoarseHeads::Omitted => anyhow::bail!(
+            "{}: no coarse head to add (the coarse heads are omitted)",
+            leaf.display()
+        ),
+    }
+}
+
+/// The oracle's coarse head: the leaf's `gt_flame.ply` copied to its `flame.ply`.
+fn copy_truth(leaf: &Path) -> anyhow::Result<()> {
+    let truth = std::fs::read(leaf.join("gt_flame.ply"))
+        .with_context(|| format!("reading {}", leaf.join("gt_flame.ply").display()))?;
+    hc_geom::io::write_atomic(leaf.join("flame.ply"), &truth)?;
+    Ok(())
 }
 
 /// The fit behind [`CoarseHeads::Fitted`], written into `leaf` (to be found at `final_leaf`).
