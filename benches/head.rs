@@ -8,7 +8,6 @@ mod common;
 
 use std::hint::black_box;
 
-use burn::tensor::Device;
 use criterion::{Criterion, criterion_group, criterion_main};
 use hc_geom::spatial::self_intersections;
 use hc_optim::fit::{FitConfig, ScanLandmarks, fit_head};

@@ -3,7 +3,8 @@
 //! `../shared`) against a 100K-point scan, with everything an iteration does — both k-d
 //! searches, normals, pruned Chamfer + edge + Laplacian, backward, the Adam update.
 //! `register_stage2_step` is the same for stage 2 (offsets along fixed normals);
-//! `register_stage1_step_warm` is stage 1 with warm-started nearest-neighbour searches.
+//! `register_stage1_step_warm` is stage 1 with warm-started nearest-neighbour searches,
+//! `register_stage{1,2}_step_tracked` the stages with tracked ones (`NearestSearch::Tracked`).
 //! `register_short_two_stage` is one whole registration end to end on a small head (the
 //! procedural head's 1,094-vertex version subdivided once, 4,358 vertices, against a
 //! 20K-point scan, 30 + 30 iterations): fitter set-up, both stages and the final offsets.
@@ -21,7 +22,7 @@ use glam::Vec3;
 use hc_geom::TriMesh;
 use hc_geom::sampling::sample_surface;
 use hc_optim::head::procedural::{ProceduralConfig, ProceduralHead};
-use hc_optim::register::{Registration, RegistrationConfig, Scan, StageConfig};
+use hc_optim::register::{NearestSearch, Registration, RegistrationConfig, Scan, StageConfig};
 
 fn template() -> (TriMesh, &'static str) {
     let flame = hc_geom::testdata::flame_dir(env!("CARGO_MANIFEST_DIR"))
@@ -77,10 +78,27 @@ fn bench_registration(c: &mut Criterion) {
     group.bench_function("register_stage1_step", |b| {
         b.iter(|| black_box(stage1.step().unwrap()))
     });
+    let mut stage1_tracked = registration
+        .stage1()
+        .unwrap()
+        .with_search(NearestSearch::Tracked);
+    group.bench_function("register_stage1_step_tracked", |b| {
+        b.iter(|| black_box(stage1_tracked.step().unwrap()))
+    });
     let start = stage1.offsets().unwrap();
-    let mut stage2 = registration.stage2(&start).unwrap();
+    let mut stage2 = registration
+        .stage2(&start)
+        .unwrap()
+        .with_search(NearestSearch::Cold);
     group.bench_function("register_stage2_step", |b| {
         b.iter(|| black_box(stage2.step().unwrap()))
+    });
+    let mut stage2_tracked = registration
+        .stage2(&start)
+        .unwrap()
+        .with_search(NearestSearch::Tracked);
+    group.bench_function("register_stage2_step_tracked", |b| {
+        b.iter(|| black_box(stage2_tracked.step().unwrap()))
     });
     group.finish();
 }

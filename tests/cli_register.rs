@@ -466,6 +466,73 @@ fn messy_scans_are_cleaned_before_registration() {
     }
 }
 
+/// Coarse-to-fine with tracked searches in both stages: stage 1 runs on the level two
+/// passes before the dense template (as `result.json` records), and the registration is
+/// as close to the truth as the paper's schedule on the same budget (within 0.1 mm both
+/// ways; its errors are recorded for every stage).
+#[test]
+fn coarse_to_fine_registers_stage1_on_a_coarser_level() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let regions = dataset(&data);
+    let mut errors = Vec::new();
+    for (name, extra) in [
+        ("fixed", &[][..]),
+        (
+            "staged",
+            &["--coarse-to-fine", "2", "--search", "tracked"][..],
+        ),
+    ] {
+        let out = dir.path().join(name);
+        let mut args = vec![
+            "register",
+            "--data",
+            data.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--shard",
+            "0/3",
+            "--regions",
+            regions.to_str().unwrap(),
+            "--stage1-regions",
+            "scalp",
+            "--stage2-frozen",
+            "left_ear",
+            "--stage1-iterations",
+            "80",
+            "--stage2-iterations",
+            "40",
+        ];
+        args.extend_from_slice(extra);
+        let run = headcraft(&args);
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert!(run.status.success(), "{name}: {stderr}");
+        let result: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("s0/e0/result.json")).unwrap())
+                .unwrap();
+        let v1 = result["stage1_run"]["vertices"].as_u64().unwrap();
+        let v2 = result["stage2_run"]["vertices"].as_u64().unwrap();
+        assert_eq!(v2, result["dense_vertices"].as_u64().unwrap());
+        if name == "fixed" {
+            assert_eq!(v1, v2);
+        } else {
+            assert!(v1 * 4 < v2, "stage 1 on {v1} of {v2} vertices");
+        }
+        let truth = &result["error_mm"]["stage2"]["truth"];
+        errors.push([
+            truth["accuracy"]["mean"].as_f64().unwrap(),
+            truth["completeness"]["mean"].as_f64().unwrap(),
+        ]);
+    }
+    for direction in 0..2 {
+        let (fixed, staged) = (errors[0][direction], errors[1][direction]);
+        assert!(
+            staged < fixed + 0.1,
+            "direction {direction}: coarse-to-fine {staged:.3} mm vs fixed {fixed:.3} mm"
+        );
+    }
+}
+
 /// The schedule flags: tolerances need `--schedule converged` and are range-checked,
 /// each error naming its flag, before any scan is read.
 #[test]
@@ -479,8 +546,10 @@ fn schedule_flags_are_checked_naming_the_flag() {
         "--out",
         out.to_str().unwrap(),
     ];
-    let cases: [(&[&str], &str); 5] = [
+    let cases: [(&[&str], &str); 6] = [
         (&["--converge-rel-tol", "1e-3"], "--schedule"),
+        // HeadCraft's subdivision has 3 passes: stage 1 can start at most 2 before the end.
+        (&["--coarse-to-fine", "3"], "--coarse-to-fine"),
         (
             &["--schedule", "fixed", "--converge-window", "5"],
             "--converge-window",

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::bail;
 use clap::{Args, ValueEnum};
 use hc_optim::register::{
-    Convergence, DataTerm, NormalOffsets, RegistrationConfig, StageRun, Stages,
+    Convergence, DataTerm, NearestSearch, NormalOffsets, RegistrationConfig, StageRun, Stages,
 };
 
 use super::Report;
@@ -67,6 +67,16 @@ pub struct RegisterArgs {
     /// (working units, 120 per metre; both stages).
     #[arg(long, requires = "schedule")]
     pub converge_offset_tol: Option<f64>,
+    /// How the data term's nearest-neighbour searches carry over between iterations, in
+    /// both stages (the same pairs every way; only the time differs). Default: cold in
+    /// stage 1, tracked in stage 2 (`search` in each stage's config).
+    #[arg(long, value_enum)]
+    pub search: Option<SearchArg>,
+    /// Run stage 1 this many subdivision passes before the dense template and prolongate
+    /// its offsets by the remaining Butterfly passes (0: the paper, stage 1 on the dense
+    /// template; at most the subdivision's passes − 1, i.e. 2 for HeadCraft's 3).
+    #[arg(long)]
+    pub coarse_to_fine: Option<u32>,
     /// Named vertex regions of the coarse head (JSON, e.g. flame_regions.json); without
     /// it every vertex moves in both stages.
     #[arg(long)]
@@ -130,6 +140,16 @@ pub enum ScheduleArg {
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum SearchArg {
+    /// Every iteration searches from scratch.
+    Cold,
+    /// Each query tries its previous pair first.
+    Warm,
+    /// Pairs certified from the previous searches, searched only where that fails.
+    Tracked,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum DataTermArg {
     Chamfer,
     PointToSurface,
@@ -163,6 +183,15 @@ impl RegisterArgs {
                 DataTermArg::PointToSurface => DataTerm::PointToSurface,
             };
         }
+        if let Some(k) = self.search {
+            let search = match k {
+                SearchArg::Cold => NearestSearch::Cold,
+                SearchArg::Warm => NearestSearch::Warm,
+                SearchArg::Tracked => NearestSearch::Tracked,
+            };
+            r.stage1.search = search;
+            r.stage2.search = search;
+        }
         if let Some(n) = self.normal_offsets {
             r.normal_offsets = match n {
                 NormalOffsetsArg::Scalar => NormalOffsets::Scalar,
@@ -184,6 +213,13 @@ impl RegisterArgs {
         }
         if self.no_scan_cleanup {
             o.clean_scans = false;
+        }
+        if let Some(n) = self.coarse_to_fine {
+            let passes = o.subdivision.passes();
+            if n >= passes {
+                bail!("--coarse-to-fine must be below the subdivision's {passes} passes, got {n}");
+            }
+            o.coarse_to_fine = n;
         }
 
         if let (Some(stage1), Some(stage2), Some(layout)) =
@@ -281,8 +317,8 @@ impl RegisterArgs {
     }
 }
 
-/// `stage 1: 1000 iterations, 812.4 ms/it; stage 2: 230 of 1000 iterations (converged),
-/// 790.2 ms/it`, or `None` for a scan without stage records (failed, or skipped from an
+/// `stage 1: 1000 iterations, 80.4 ms/it over 98589 vertices; stage 2: 230 of 1000
+/// iterations (converged), 190.2 ms/it over 260862 vertices`, or `None` for a scan without stage records (failed, or skipped from an
 /// older run).
 fn throughput_line(stage1: Option<StageRun>, stage2: Option<StageRun>) -> Option<String> {
     let one = |name: &str, r: StageRun| {
@@ -292,7 +328,15 @@ fn throughput_line(stage1: Option<StageRun>, stage2: Option<StageRun>) -> Option
             format!("{} of {} iterations", r.iterations, r.budget)
         };
         let why = if r.converged { " (converged)" } else { "" };
-        format!("{name}: {count}{why}, {:.1} ms/it", r.ms_per_iteration)
+        let over = if r.vertices > 0 {
+            format!(" over {} vertices", r.vertices)
+        } else {
+            String::new()
+        };
+        format!(
+            "{name}: {count}{why}, {:.1} ms/it{over}",
+            r.ms_per_iteration
+        )
     };
     let parts: Vec<String> = [("stage 1", stage1), ("stage 2", stage2)]
         .into_iter()

@@ -23,7 +23,7 @@ use hc_geom::metrics::{
     CoveredDistance, ReferenceSurface, TwoWayError, covered_scan_distance, two_way_error,
 };
 use hc_geom::render::{OrthoView, render_shaded_views};
-use hc_geom::subdiv::SubdivisionParams;
+use hc_geom::subdiv::{SubdivisionParams, subdivide};
 use hc_geom::uv::{
     BakeOptions, UvLayout, UvMap, WORKING_UNITS, bake_offset_map, preview_map, read_layout_npy,
     read_layout_obj, subdivide_with_parents, to_training_sample, transfer_layout,
@@ -106,6 +106,12 @@ pub struct RegisterOptions {
     /// not covered by it in [`StageError::scan`].
     #[serde(default = "default_coverage_cap_mm")]
     pub coverage_cap_mm: f64,
+    /// Run stage 1 this many subdivision passes before the dense template, then prolongate
+    /// its offsets by the remaining Butterfly passes
+    /// ([`Registration::with_coarse_stage1`]); 0 (the paper): stage 1 on the dense
+    /// template. At most the subdivision's passes − 1.
+    #[serde(default)]
+    pub coarse_to_fine: u32,
 }
 
 fn yes() -> bool {
@@ -130,6 +136,7 @@ impl Default for RegisterOptions {
             clean_scans: true,
             scan_cleanup: ScanCleanup::default(),
             coverage_cap_mm: default_coverage_cap_mm(),
+            coarse_to_fine: 0,
         }
     }
 }
@@ -180,6 +187,11 @@ impl RegisterOptions {
                 self.map_padding,
                 self.map_resolution
             );
+        }
+        if self.coarse_to_fine > 0 {
+            self.subdivision
+                .split(self.coarse_to_fine)
+                .context("coarse_to_fine")?;
         }
         self.registration.validate()?;
         self.scan_cleanup.validate().context("scan_cleanup")?;
@@ -334,6 +346,12 @@ pub fn register_scan(
         device,
     )?
     .with_unseen(&unseen)?;
+    let registration = match coarse_stage1_level(&coarse, &template, options)? {
+        Some((level, prolongation)) => {
+            registration.with_coarse_stage1(&level, prolongation, &scan)?
+        }
+        None => registration,
+    };
     let result = registration.run(&mut progress)?;
 
     let gt = entry.dir.join("gt_dense.ply");
@@ -546,6 +564,40 @@ pub fn dense_template(
         template,
         layout,
     })
+}
+
+/// The coarser level stage 1 runs on when `options.coarse_to_fine` > 0: `coarse` (FLAME
+/// metres) subdivided `coarse_to_fine` passes short of `options.subdivision` (in FLAME
+/// metres), and the Butterfly operator of the remaining passes, which carries it to
+/// `template`. Errors when the cut is out of range or the levels do not nest.
+pub fn coarse_stage1_level(
+    coarse: &TriMesh,
+    template: &TriMesh,
+    options: &RegisterOptions,
+) -> anyhow::Result<Option<(TriMesh, hc_geom::subdiv::SubdivisionOperator)>> {
+    if options.coarse_to_fine == 0 {
+        return Ok(None);
+    }
+    let (head, tail) = options
+        .subdivision
+        .split(options.coarse_to_fine)
+        .context("coarse_to_fine")?;
+    let s = options.registration.working_scale;
+    let level = subdivide(&coarse.map_positions(|p| p * s)?, &head)?;
+    let fine = subdivide(&level.mesh, &tail)?;
+    if fine.mesh.faces() != template.faces() {
+        anyhow::bail!(
+            "coarse_to_fine: the subdivision cut {} passes early does not nest in the dense \
+             template ({} faces refined against {})",
+            options.coarse_to_fine,
+            fine.mesh.num_faces(),
+            template.num_faces()
+        );
+    }
+    Ok(Some((
+        level.mesh.map_positions(|p| p / s)?.with_corner_uvs(None)?,
+        fine.operator,
+    )))
 }
 
 /// The training sample (`[6, S, S]`, working units) a perfect registration of the

@@ -2,8 +2,8 @@
 
 use glam::Vec3;
 use hc_geom::spatial::{
-    ClosestPoint, MeshIndex, Neighbor, PointIndex, closest_point_on_triangle, point_triangle_dist2,
-    ray_triangle_intersect,
+    ClosestPoint, MeshIndex, Neighbor, PointIndex, TrackedNearest, closest_point_on_triangle,
+    point_triangle_dist2, ray_triangle_intersect,
 };
 use hc_geom::{GeomError, TriMesh};
 use proptest::prelude::*;
@@ -653,4 +653,87 @@ fn flame_closest_points_and_rays_match_brute_force() {
         let brute = brute_raycast(&mesh, *q, d, f32::INFINITY);
         assert_eq!(hit.map(|h| h.t), brute.map(|b| b.0), "ray from {q:?}");
     }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    /// Over a sequence of calls in which the cloud and the queries drift (steps of up to
+    /// `step`, on random or tied grid clouds), every tracked answer is a nearest point of
+    /// the current cloud, as brute force finds; `within` finds every point in its ball.
+    #[test]
+    fn tracked_nearest_matches_brute_force_while_both_move(
+        cloud in prop_oneof![
+            prop::collection::vec(vec3_in(-1.0, 1.0), 1..300),
+            prop::collection::vec(grid_vec3(), 1..300),
+        ],
+        queries in prop::collection::vec(prop_oneof![vec3_in(-1.5, 1.5), grid_vec3()], 1..60),
+        step in prop_oneof![Just(0.0f32), 1e-4f32..1e-2, 1e-2f32..0.3],
+        fixed_cloud in any::<bool>(),
+        rebuild_fraction in prop_oneof![Just(0.0f32), Just(0.25), Just(1.0)],
+    ) {
+        let mut tracked = TrackedNearest::new(&cloud, queries.len())
+            .unwrap()
+            .with_rebuild_fraction(rebuild_fraction);
+        let (mut points, mut qs) = (cloud.clone(), queries.clone());
+        for call in 0..6 {
+            let nearest = tracked.nearest(&points, &qs).unwrap();
+            prop_assert_eq!(nearest.len(), qs.len());
+            for (q, &i) in qs.iter().zip(&nearest) {
+                let got = (points[i as usize] - *q).length_squared();
+                let brute = brute_nearest(&points, *q);
+                prop_assert!(close(got, brute, 1e-6), "call {}: {} vs nearest {}", call, got, brute);
+            }
+            if !fixed_cloud {
+                points = points.iter().enumerate().map(|(i, p)| jitter(*p, i + 7 * call, step)).collect();
+            }
+            qs = qs.iter().enumerate().map(|(i, q)| jitter(*q, 1000 + i + 7 * call, step)).collect();
+        }
+        let stats = tracked.stats();
+        prop_assert_eq!(stats.calls, 6);
+        prop_assert_eq!(stats.certified + stats.searched, 6 * queries.len());
+        prop_assert!(stats.snapshots <= stats.searched && stats.ball_searches <= stats.searched);
+        if fixed_cloud {
+            prop_assert_eq!(stats.rebuilds, 1);
+        }
+        let index = PointIndex::build(&cloud).unwrap();
+        let (q, r2) = (queries[0], 0.1f32);
+        let mut inside = index.within(q, r2);
+        inside.sort_unstable();
+        let want: Vec<u32> = (0..cloud.len() as u32)
+            .filter(|&i| (cloud[i as usize] - q).length_squared() <= r2)
+            .collect();
+        for i in &want {
+            prop_assert!(inside.binary_search(i).is_ok(), "point {} missing from the ball", i);
+        }
+    }
+}
+
+#[test]
+fn tracked_nearest_certifies_small_motions_and_refuses_other_lengths() {
+    let cloud: Vec<Vec3> = (0..1000).map(|i| jitter(Vec3::ZERO, i, 1.0)).collect();
+    let queries: Vec<Vec3> = (0..500)
+        .map(|i| jitter(Vec3::ZERO, 5000 + i, 1.2))
+        .collect();
+    let mut tracked = TrackedNearest::new(&cloud, queries.len()).unwrap();
+    tracked.nearest(&cloud, &queries).unwrap();
+    let nudged: Vec<Vec3> = cloud.iter().map(|p| *p + Vec3::splat(1e-6)).collect();
+    let again = tracked.nearest(&nudged, &queries).unwrap();
+    let cold = PointIndex::build(&nudged).unwrap().nearest_batch(&queries);
+    assert!(again.iter().zip(&cold).all(|(a, c)| *a == c.index));
+    let stats = tracked.stats();
+    // The first call searches everything; a nudge of 1e-6 certifies nearly every answer.
+    assert!(stats.snapshots < 510 && stats.certified > 490, "{stats:?}");
+    assert_eq!(stats.rebuilds, 1, "{stats:?}");
+    assert!(matches!(
+        tracked.nearest(&cloud[1..], &queries),
+        Err(GeomError::ShapeMismatch(_))
+    ));
+    assert!(matches!(
+        tracked.nearest(&cloud, &queries[1..]),
+        Err(GeomError::ShapeMismatch(_))
+    ));
+    let mut bad = nudged.clone();
+    bad[3] = Vec3::NAN;
+    assert!(tracked.nearest(&bad, &queries).is_err());
 }

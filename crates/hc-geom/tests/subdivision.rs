@@ -824,3 +824,48 @@ fn flame_regions_carry_through_the_adaptive_subdivision() {
             .join(", ")
     );
 }
+
+/// A subdivision cut `fewer` passes before its end nests: the tail run on the head's mesh
+/// reproduces the whole subdivision's faces and positions, the head's vertices come first,
+/// and the tail's operator prolongates the head's positions to the whole mesh's.
+#[test]
+fn flame_sample_adaptive_split_nests() {
+    let Some(m) = flame_sample_working_units("flame_sample_adaptive_split") else {
+        return;
+    };
+    let params = SubdivisionParams::HEADCRAFT;
+    let whole = subdivide(&m, &params).unwrap();
+    for fewer in 1..params.passes() {
+        let (head, tail) = params.split(fewer).unwrap();
+        assert_eq!(head.passes() + tail.passes(), params.passes());
+        let coarse = subdivide(&m, &head).unwrap();
+        let fine = subdivide(&coarse.mesh, &tail).unwrap();
+        assert_eq!(fine.mesh.faces(), whole.mesh.faces(), "cut {fewer}: faces");
+        assert_close(
+            fine.mesh.positions(),
+            whole.mesh.positions(),
+            1e-5,
+            "nested positions",
+        );
+        let n = coarse.mesh.num_vertices();
+        assert!(n < whole.mesh.num_vertices());
+        assert_eq!(&fine.mesh.positions()[..n], coarse.mesh.positions());
+        let prolongated = fine.operator.apply(coarse.mesh.positions()).unwrap();
+        assert_close(&prolongated, whole.mesh.positions(), 1e-4, "prolongation");
+    }
+    for fewer in [0, params.passes()] {
+        assert!(matches!(
+            params.split(fewer),
+            Err(GeomError::InvalidArgument(_))
+        ));
+    }
+    let uniform = SubdivisionParams::Uniform { levels: 2 };
+    let (head, tail) = uniform.split(1).unwrap();
+    assert_eq!(
+        (head, tail),
+        (
+            SubdivisionParams::Uniform { levels: 1 },
+            SubdivisionParams::Uniform { levels: 1 }
+        )
+    );
+}

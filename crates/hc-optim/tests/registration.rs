@@ -10,8 +10,8 @@ use hc_geom::mesh::primitives::icosphere;
 use hc_geom::metrics::{ReferenceSurface, two_way_error};
 use hc_geom::spatial::MeshIndex;
 use hc_optim::register::{
-    Convergence, DataTerm, NormalOffsets, Registration, RegistrationConfig, Scan, StageConfig,
-    Stages,
+    Convergence, DataTerm, NearestSearch, NormalOffsets, Registration, RegistrationConfig, Scan,
+    StageConfig, Stages,
 };
 
 const RADIUS: f32 = 0.1;
@@ -265,11 +265,12 @@ fn configs_with_non_finite_or_negative_numbers_are_refused_naming_the_field() {
     }
 }
 
-/// Warm-started nearest-neighbour searches (an option) change nothing: every loss term
-/// and the offsets after each iteration equal those of cold searches, bitwise, with pairs
-/// pruned by distance (a tight `max_dist2`, so the search cut-off is exercised) and normals.
+/// Warm-started and tracked nearest-neighbour searches (options) change nothing: every
+/// loss term and the offsets after each iteration of both stages equal those of cold
+/// searches, bitwise, with pairs pruned by distance (a tight `max_dist2`, so the search
+/// cut-off is exercised) and normals.
 #[test]
-fn warm_started_searches_give_the_cold_iterations_exactly() {
+fn warm_and_tracked_searches_give_the_cold_iterations_exactly() {
     let t = template();
     let scan = Scan::from_mesh(truth(5)).unwrap();
     let all = vec![true; t.num_vertices()];
@@ -278,16 +279,30 @@ fn warm_started_searches_give_the_cold_iterations_exactly() {
     // ~ (6 mm)² in working units: the bulge's pairs start pruned and enter as it grows.
     cfg.stage1.max_dist2 = 0.5;
     let reg = Registration::new(&t, &scan, &all, &all, &cfg, &device).unwrap();
-    let mut warm = reg.stage1().unwrap().with_warm_start(true);
-    let mut cold = reg.stage1().unwrap();
-    for i in 0..12 {
-        let (a, b) = (warm.step().unwrap(), cold.step().unwrap());
-        assert_eq!(a, b, "iteration {i}");
-        assert_eq!(
-            warm.offsets().unwrap(),
-            cold.offsets().unwrap(),
-            "iteration {i}"
-        );
+    for search in [NearestSearch::Warm, NearestSearch::Tracked] {
+        let mut other = reg.stage1().unwrap().with_search(search);
+        let mut cold = reg.stage1().unwrap().with_search(NearestSearch::Cold);
+        for i in 0..12 {
+            let (a, b) = (other.step().unwrap(), cold.step().unwrap());
+            assert_eq!(a, b, "{search:?}, stage 1 iteration {i}");
+            assert_eq!(
+                other.offsets().unwrap(),
+                cold.offsets().unwrap(),
+                "{search:?}, stage 1 iteration {i}"
+            );
+        }
+        let start = cold.offsets().unwrap();
+        let mut other = reg.stage2(&start).unwrap().with_search(search);
+        let mut cold = reg.stage2(&start).unwrap().with_search(NearestSearch::Cold);
+        for i in 0..8 {
+            let (a, b) = (other.step().unwrap(), cold.step().unwrap());
+            assert_eq!(a, b, "{search:?}, stage 2 iteration {i}");
+            assert_eq!(
+                other.offsets().unwrap(),
+                cold.offsets().unwrap(),
+                "{search:?}, stage 2 iteration {i}"
+            );
+        }
     }
 }
 
@@ -377,4 +392,81 @@ fn convergence_rules_round_trip_and_bad_ones_name_stage_and_field() {
     cfg.stage2.convergence.as_mut().unwrap().window = 0;
     let e = cfg.validate().unwrap_err().to_string();
     assert!(e.contains("stage2: convergence.window"), "{e}");
+}
+
+/// Coarse-to-fine against the paper's schedule on the same budget: stage 1 on an icosphere
+/// of 2,562 vertices, prolongated by one Butterfly level to the 10,242-vertex template,
+/// then stage 2 there. Stage 1 reports the coarse level's vertices, keeps its frozen
+/// vertices exactly unmoved, and the final mean distances both ways stay within 0.1 mm of
+/// those of stage 1 on the template itself.
+#[test]
+fn coarse_to_fine_stage1_reaches_the_fixed_schedules_error() {
+    let coarse = icosphere(4)
+        .map_positions(|p| p.normalize() * RADIUS)
+        .unwrap();
+    let sub = hc_geom::subdiv::butterfly_uniform(&coarse, 1).unwrap();
+    let t = sub.mesh.clone();
+    let gt = ReferenceSurface::new(truth(6)).unwrap();
+    let scan = Scan::from_mesh(truth(5)).unwrap();
+    let free1: Vec<bool> = t.positions().iter().map(|p| p.z > -0.3 * RADIUS).collect();
+    let all = vec![true; t.num_vertices()];
+    let device = hc_geom::backend::cpu_autodiff();
+    let cfg = config(Stages::Both, DataTerm::Chamfer, NormalOffsets::Scalar);
+    let fixed = Registration::new(&t, &scan, &free1, &all, &cfg, &device).unwrap();
+    assert_eq!(fixed.stage1_vertices(), t.num_vertices());
+    let staged = Registration::new(&t, &scan, &free1, &all, &cfg, &device)
+        .unwrap()
+        .with_coarse_stage1(&coarse, sub.operator.clone(), &scan)
+        .unwrap();
+    assert_eq!(staged.stage1_vertices(), coarse.num_vertices());
+    let mut errors = Vec::new();
+    for reg in [&fixed, &staged] {
+        let r = reg.run(|_, _| {}).unwrap();
+        let s1 = r.stage1.as_ref().unwrap();
+        assert_eq!(s1.run.vertices, reg.stage1_vertices());
+        assert_eq!(r.stage2.as_ref().unwrap().run.vertices, t.num_vertices());
+        for (d, free) in s1.offsets.iter().zip(&free1) {
+            if !free {
+                assert_eq!(*d, Vec3::ZERO);
+            }
+        }
+        let e = two_way_error(&r.registered, &gt).unwrap().scaled(1000.0);
+        eprintln!(
+            "stage 1 on {} vertices ({:.1} ms/it): {:.4} / {:.4} mm",
+            s1.run.vertices, s1.run.ms_per_iteration, e.accuracy.mean, e.completeness.mean
+        );
+        errors.push(e);
+    }
+    let (f, c) = (&errors[0], &errors[1]);
+    assert!(f.accuracy.mean < 1.0, "the fixed schedule fits: {f:?}");
+    for (name, fixed, staged) in [
+        ("registration → truth", f.accuracy.mean, c.accuracy.mean),
+        (
+            "truth → registration",
+            f.completeness.mean,
+            c.completeness.mean,
+        ),
+    ] {
+        assert!(
+            staged < fixed + 0.1,
+            "{name}: coarse-to-fine {staged:.4} mm vs fixed {fixed:.4} mm"
+        );
+    }
+    // A level that is not the template's prefix, or of the wrong size, is refused.
+    let moved = coarse.map_positions(|p| p * 1.01).unwrap();
+    assert!(
+        Registration::new(&t, &scan, &free1, &all, &cfg, &device)
+            .unwrap()
+            .with_coarse_stage1(&moved, sub.operator.clone(), &scan)
+            .is_err()
+    );
+    let other = icosphere(3)
+        .map_positions(|p| p.normalize() * RADIUS)
+        .unwrap();
+    assert!(
+        Registration::new(&t, &scan, &free1, &all, &cfg, &device)
+            .unwrap()
+            .with_coarse_stage1(&other, sub.operator, &scan)
+            .is_err()
+    );
 }

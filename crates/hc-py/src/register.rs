@@ -8,8 +8,8 @@
 
 use glam::Vec3;
 use hc_optim::register::{
-    Convergence, DataTerm, LossRecord, NormalOffsets, Registration, RegistrationConfig, Scan,
-    StageConfig, Stages,
+    Convergence, DataTerm, LossRecord, NearestSearch, NormalOffsets, Registration,
+    RegistrationConfig, Scan, StageConfig, Stages,
 };
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -51,6 +51,10 @@ pub struct PyStageConfig {
     seed: u64,
     /// The Rust config's convergence rule, carried unchanged (not exposed to Python).
     convergence: Option<Convergence>,
+    /// How the searches carry over between iterations: `"cold"`, `"warm"` or `"tracked"`
+    /// (the same pairs every way; only the time differs; paper settings: cold / tracked).
+    #[pyo3(get, set)]
+    search: String,
 }
 
 impl From<StageConfig> for PyStageConfig {
@@ -66,13 +70,14 @@ impl From<StageConfig> for PyStageConfig {
             init_std: s.init_std,
             seed: s.seed,
             convergence: s.convergence,
+            search: name_of(s.search, &SEARCHES),
         }
     }
 }
 
 impl PyStageConfig {
-    fn to_rust(&self) -> StageConfig {
-        StageConfig {
+    fn to_rust(&self) -> PyResult<StageConfig> {
+        Ok(StageConfig {
             iterations: self.iterations,
             learning_rate: self.learning_rate,
             chamfer_weight: self.chamfer_weight,
@@ -83,7 +88,8 @@ impl PyStageConfig {
             init_std: self.init_std,
             seed: self.seed,
             convergence: self.convergence.clone(),
-        }
+            search: parse("stage*.search", &self.search, &SEARCHES)?,
+        })
     }
 }
 
@@ -103,7 +109,10 @@ impl PyStageConfig {
     }
 
     fn __repr__(&self) -> String {
-        format!("StageConfig({:?})", self.to_rust())
+        match self.to_rust() {
+            Ok(c) => format!("StageConfig({c:?})"),
+            Err(_) => format!("StageConfig(search={:?}, invalid)", self.search),
+        }
     }
 }
 
@@ -164,6 +173,11 @@ const DATA_TERMS: [(&str, DataTerm); 2] = [
     ("chamfer", DataTerm::Chamfer),
     ("point-to-surface", DataTerm::PointToSurface),
 ];
+const SEARCHES: [(&str, NearestSearch); 3] = [
+    ("cold", NearestSearch::Cold),
+    ("warm", NearestSearch::Warm),
+    ("tracked", NearestSearch::Tracked),
+];
 const NORMAL_OFFSETS: [(&str, NormalOffsets); 2] = [
     ("scalar", NormalOffsets::Scalar),
     ("per-axis", NormalOffsets::PerAxis),
@@ -185,8 +199,8 @@ impl PyRegistrationConfig {
             weak_regularisation: self.weak_regularisation,
             data_term: parse("data_term", &self.data_term, &DATA_TERMS)?,
             normal_offsets: parse("normal_offsets", &self.normal_offsets, &NORMAL_OFFSETS)?,
-            stage1: self.stage1.borrow(py).to_rust(),
-            stage2: self.stage2.borrow(py).to_rust(),
+            stage1: self.stage1.borrow(py).to_rust()?,
+            stage2: self.stage2.borrow(py).to_rust()?,
             unfold_rounds: self.unfold_rounds,
         };
         config.validate().py()?;

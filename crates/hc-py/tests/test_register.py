@@ -41,6 +41,7 @@ def test_config_defaults_are_the_paper():
         3e-4, 20000.0, 20000.0)
     assert c.stage1.max_dist2 == 3.0 and c.stage2.max_dist2 == 1.0
     assert c.unfold_rounds == 8  # the fold-over repair, not in the paper (0 turns it off)
+    assert (c.stage1.search, c.stage2.search) == ("cold", "tracked")
     c.stage1.iterations = 7  # the attribute is the config's own object
     assert c.stage1.iterations == 7
     c.stage2 = hc.StageConfig(1)
@@ -60,6 +61,10 @@ def test_config_validation():
     c = hc.RegistrationConfig()
     c.unfold_rounds = 65
     with pytest.raises(ValueError, match="unfold_rounds"):
+        c.validate()
+    c = hc.RegistrationConfig()
+    c.stage2.search = "psychic"
+    with pytest.raises(ValueError, match="search"):
         c.validate()
     with pytest.raises(ValueError):
         hc.StageConfig(3)

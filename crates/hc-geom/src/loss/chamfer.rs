@@ -27,6 +27,7 @@ use burn::tensor::{Bool, Device, Int, Tensor, TensorData};
 use super::Reduction;
 use crate::diff::{dtype_like, row_norm2};
 use crate::error::{GeomError, Result};
+use crate::spatial::{TrackedNearest, TrackingStats};
 
 /// Which directions to compute.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -584,9 +585,52 @@ impl ChamferTarget {
         Ok((f?, b?))
     }
 
+    /// [`Self::correspondences`] tracked across the iterations of an optimisation
+    /// ([`TrackedNearest`]): the same nearest neighbours (up to ties), most of them
+    /// certified from the previous searches instead of searched again. `tracking` starts
+    /// empty and is reused call after call; a direction whose sizes changed starts over.
+    pub fn correspondences_tracked(
+        &self,
+        moving: &[glam::Vec3],
+        direction: ChamferDirection,
+        tracking: &mut ChamferTracking,
+    ) -> Result<Correspondences> {
+        let scan = self.index.points();
+        let forward = || -> Result<Option<Vec<u32>>> {
+            if !direction.x_to_y() {
+                return Ok(None);
+            }
+            let tracker = tracker_for(&mut tracking.forward, scan, moving.len())?;
+            Ok(Some(tracker.nearest(scan, moving)?))
+        };
+        let backward = || -> Result<Option<Vec<u32>>> {
+            if !direction.y_to_x() {
+                return Ok(None);
+            }
+            let tracker = tracker_for(&mut tracking.backward, moving, scan.len())?;
+            Ok(Some(tracker.nearest(moving, scan)?))
+        };
+        let (f, b) = rayon::join(forward, backward);
+        Ok((f?, b?))
+    }
+
+    /// [`Self::chamfer_at`] with the searches of [`Self::correspondences_tracked`]: the same
+    /// loss and gradient (up to nearest-neighbour ties).
+    pub fn chamfer_tracked(
+        &self,
+        x: &ChamferCloud,
+        moving: &[glam::Vec3],
+        options: &ChamferOptions,
+        tracking: &mut ChamferTracking,
+    ) -> Result<ChamferOutput> {
+        check_single_moving(x, moving)?;
+        let (fwd, bwd) = self.correspondences_tracked(moving, options.direction, tracking)?;
+        self.chamfer_with(x, fwd.as_deref(), bwd.as_deref(), options)
+    }
+
     /// [`Self::chamfer_at`] warm-started across the iterations of an optimisation: `warm`
     /// holds the previous call's correspondences (start with `(None, None)`) and receives
-    /// this call's. When `options.max_dist2` prunes, the searches are cut off there too
+    /// this call's (a one-way call replaces only its direction's). When `options.max_dist2` prunes, the searches are cut off there too
     /// (see [`Self::correspondences_warm`]).
     ///
     /// The reduced `loss` and `loss_normals` and their gradients are exactly those of
@@ -605,7 +649,13 @@ impl ChamferTarget {
         let cutoff2 = options.max_dist2.map(|t| t as f32);
         let (fwd, bwd) = self.correspondences_warm(moving, options.direction, warm, cutoff2)?;
         let out = self.chamfer_with(x, fwd.as_deref(), bwd.as_deref(), options);
-        *warm = (fwd, bwd);
+        // A one-way call leaves the other direction's pairs for the call that uses them.
+        if fwd.is_some() {
+            warm.0 = fwd;
+        }
+        if bwd.is_some() {
+            warm.1 = bwd;
+        }
         out
     }
 
@@ -654,6 +704,38 @@ impl ChamferTarget {
         let (fwd, bwd) = self.correspondences(moving, options.direction)?;
         self.chamfer_with(x, fwd.as_deref(), bwd.as_deref(), options)
     }
+}
+
+/// The nearest-neighbour searches of [`ChamferTarget::chamfer_tracked`] kept across calls:
+/// moving → target (a fixed cloud, moving queries) and target → moving (fixed queries, a
+/// moving cloud).
+#[derive(Default)]
+pub struct ChamferTracking {
+    forward: Option<TrackedNearest>,
+    backward: Option<TrackedNearest>,
+}
+
+impl ChamferTracking {
+    /// What each direction's searches did so far (`None`: not searched yet).
+    pub fn stats(&self) -> [Option<TrackingStats>; 2] {
+        [&self.forward, &self.backward].map(|t| t.as_ref().map(TrackedNearest::stats))
+    }
+}
+
+/// `slot`'s tracker of `queries` queries against `points`, new when it has other sizes.
+fn tracker_for<'t>(
+    slot: &'t mut Option<TrackedNearest>,
+    points: &[glam::Vec3],
+    queries: usize,
+) -> Result<&'t mut TrackedNearest> {
+    let fits = slot
+        .as_ref()
+        .is_some_and(|t| t.num_points() == points.len() && t.num_queries() == queries);
+    if !fits {
+        *slot = Some(TrackedNearest::new(points, queries)?);
+    }
+    slot.as_mut()
+        .ok_or_else(|| GeomError::InvalidArgument("no nearest-neighbour tracker".into()))
 }
 
 /// `x` is one unpadded cloud (`[1, N, 3]`) and `moving` holds its `N` points on the CPU.

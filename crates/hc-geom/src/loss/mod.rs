@@ -18,7 +18,7 @@ pub mod robust;
 
 pub use chamfer::{
     ChamferCloud, ChamferDirection, ChamferOptions, ChamferOutput, ChamferSide, ChamferTarget,
-    Correspondences, chamfer_distance,
+    ChamferTracking, Correspondences, chamfer_distance,
 };
 pub use edge::{MeshEdges, edge_length_loss, edge_loss_headcraft};
 pub use laplacian::{laplacian_loss_cotan, laplacian_loss_headcraft, laplacian_loss_uniform};

@@ -1,6 +1,8 @@
 //! Spatial queries: nearest points, closest points on meshes, ray casting.
 //!
 //! - [`PointIndex`]: exact nearest / k-nearest neighbours in a fixed cloud (kiddo k-d tree).
+//! - [`TrackedNearest`]: the same answers across an optimisation's iterations, certified
+//!   from a snapshot where both clouds moved little.
 //! - [`MeshIndex`]: closest point on a triangle mesh and first ray hit (obvhs BVH2).
 //! - [`closest_point_on_triangle`], [`ray_triangle_intersect`]: the per-triangle kernels.
 //! - [`self_intersections`], [`triangles_intersect`]: intersecting face pairs (BVH candidates).
@@ -13,6 +15,7 @@ mod intersect;
 mod mesh_index;
 mod point_index;
 mod ray;
+mod tracked_nearest;
 mod triangle;
 
 pub use bvh::{bvh_nearest, point_aabb_dist2};
@@ -22,6 +25,7 @@ pub use intersect::{
 pub use mesh_index::{ClosestPoint, MeshIndex, RayHit};
 pub use point_index::{Neighbor, PointIndex};
 pub use ray::ray_triangle_intersect;
+pub use tracked_nearest::{TrackedNearest, TrackingStats};
 pub use triangle::{closest_point_on_triangle, point_triangle_dist2};
 
 /// The BVH crate behind [`MeshIndex`], re-exported so that callers of [`bvh_nearest`]

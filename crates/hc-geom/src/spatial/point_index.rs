@@ -229,6 +229,23 @@ impl PointIndex {
         out
     }
 
+    /// The indices of every point whose squared distance to `q` is at most `radius2`
+    /// (kiddo's rounding, widened by a relative `1e-5` so no point at our rounding's
+    /// `≤ radius2` is missed), in no particular order. None for a non-finite `q`.
+    pub fn within(&self, q: Vec3, radius2: f32) -> Vec<u32> {
+        if !q.is_finite() || !(radius2 >= 0.0) {
+            return Vec::new();
+        }
+        self.tree
+            .query(&q.to_array())
+            .within::<SquaredEuclidean<f32>>(widen(radius2))
+            .unsorted()
+            .execute()
+            .into_iter()
+            .map(|hit| hit.item)
+            .collect()
+    }
+
     /// [`PointIndex::knn`] for every query, `[Q]` → `[Q][min(k, N)]`, in parallel.
     pub fn knn_batch(&self, qs: &[Vec3], k: usize) -> Vec<Vec<Neighbor>> {
         qs.par_iter()

@@ -71,6 +71,53 @@ impl SubdivisionParams {
     };
 }
 
+impl SubdivisionParams {
+    /// Its refinement passes: uniform levels or adaptive iterations.
+    pub fn passes(&self) -> u32 {
+        match *self {
+            SubdivisionParams::Uniform { levels } => levels,
+            SubdivisionParams::Adaptive { iterations, .. } => iterations,
+        }
+    }
+
+    /// The same subdivision cut `fewer` passes before its end: `(head, tail)`, the first
+    /// `passes() − fewer` passes and the last `fewer`. Every pass refines the mesh it is
+    /// given (an adaptive pass picks its edges on it), so running `tail` on `head`'s output
+    /// gives `self`'s mesh, with `head`'s vertices first (the levels nest), and `tail`'s
+    /// operator is the prolongation from the coarser level to the finer (coarse-to-fine
+    /// optimisation). `fewer` must be in `1..passes()`.
+    pub fn split(&self, fewer: u32) -> Result<(SubdivisionParams, SubdivisionParams)> {
+        let passes = self.passes();
+        if fewer == 0 || fewer >= passes {
+            return Err(crate::error::GeomError::InvalidArgument(format!(
+                "a subdivision of {passes} passes can be cut 1..{passes} passes before its \
+                 end, not {fewer}"
+            )));
+        }
+        Ok(match *self {
+            SubdivisionParams::Uniform { levels } => (
+                SubdivisionParams::Uniform {
+                    levels: levels - fewer,
+                },
+                SubdivisionParams::Uniform { levels: fewer },
+            ),
+            SubdivisionParams::Adaptive {
+                max_edge,
+                iterations,
+            } => (
+                SubdivisionParams::Adaptive {
+                    max_edge,
+                    iterations: iterations - fewer,
+                },
+                SubdivisionParams::Adaptive {
+                    max_edge,
+                    iterations: fewer,
+                },
+            ),
+        })
+    }
+}
+
 impl Default for SubdivisionParams {
     fn default() -> Self {
         SubdivisionParams::HEADCRAFT

@@ -38,6 +38,10 @@ pub struct StageConfig {
     /// paper's fixed schedule): run all `iterations`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub convergence: Option<Convergence>,
+    /// How the data term's nearest-neighbour searches carry over between iterations (the
+    /// same pairs every way). Default: cold in stage 1, whose template moves too far per
+    /// iteration for certificates to hold; tracked in stage 2, where nearly all do.
+    pub search: NearestSearch,
 }
 
 impl StageConfig {
@@ -54,6 +58,7 @@ impl StageConfig {
             init_std: 1e-4,
             seed: 0,
             convergence: None,
+            search: NearestSearch::Cold,
         }
     }
 
@@ -70,6 +75,7 @@ impl StageConfig {
             init_std: 1e-4,
             seed: 1,
             convergence: None,
+            search: NearestSearch::Tracked,
         }
     }
 }
@@ -141,6 +147,25 @@ pub enum DataTerm {
     /// surface and scan points to the moving template surface, pruned by distance only.
     /// Independent of the scan's tessellation; needs a scan mesh with faces.
     PointToSurface,
+}
+
+/// How the Chamfer term's nearest-neighbour searches go from one iteration to the next.
+/// Every choice finds the same pairs (up to ties between equidistant points), so the loss,
+/// its gradient and the registration are the same; only the time differs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum NearestSearch {
+    /// Every iteration searches from scratch: the scan's k-d tree (built once) for the
+    /// template's vertices, a k-d tree rebuilt over the moved template for the scan's
+    /// points.
+    Cold,
+    /// As cold, each query first trying its previous pair (`ChamferTarget::chamfer_warm`):
+    /// pays off only for queries beyond the pruning distance.
+    Warm,
+    /// Pairs certified from the previous searches while both sides move little, searched
+    /// only where the certificate fails, the template's tree rebuilt only when too many
+    /// fail (`ChamferTarget::chamfer_tracked`, `hc_geom::spatial::TrackedNearest`).
+    Tracked,
 }
 
 /// Which stages run: the full method or one of the paper's Fig. 5 ablations.

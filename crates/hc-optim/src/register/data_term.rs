@@ -6,12 +6,12 @@ use glam::Vec3;
 use hc_geom::GeomError;
 use hc_geom::TriMesh;
 use hc_geom::loss::{
-    ChamferCloud, ChamferDirection, ChamferOptions, ChamferTarget, Correspondences, FixedSurface,
-    MovingSurface, Reduction,
+    ChamferCloud, ChamferDirection, ChamferOptions, ChamferTarget, ChamferTracking,
+    Correspondences, FixedSurface, MovingSurface, Reduction,
 };
 use hc_geom::tensor::{floats_to_tensor, indices_to_tensor, tensor_to_f64};
 
-use super::config::DataTerm;
+use super::config::{DataTerm, NearestSearch};
 use super::scan::Scan;
 
 /// The template vertices a scanner can see: the sources of the template → scan direction.
@@ -106,11 +106,9 @@ impl DataTarget {
     /// The unweighted data term `[1]` for the moving vertices `moving` (`[V, 3]`, tracked;
     /// `points` holds the same values on the CPU) with their current unit normals `normals`
     /// (`[V, 3]`, constants; Chamfer pruning). `seen`: the sources of the template → scan
-    /// direction ([`SeenVertices`]; `None`: every vertex). `warm`: the Chamfer
-    /// correspondences of the previous iteration (`(None, None)` at the start), replaced by
-    /// this iteration's — they warm-start the exact searches
-    /// ([`ChamferTarget::chamfer_warm`], same loss and gradient); `None` searches cold.
-    /// Unused by point-to-surface.
+    /// direction ([`SeenVertices`]; `None`: every vertex). `searches`: how the Chamfer
+    /// searches carry over from the previous iteration (same loss and gradient either way);
+    /// unused by point-to-surface.
     ///
     /// Point-to-surface: `mean_kept d²(v, scan) + mean_kept d²(s, template)` over pairs
     /// with `d² < max_dist2` (each direction's mean over its kept pairs, as the pruned
@@ -124,18 +122,18 @@ impl DataTarget {
         max_dist2: f64,
         max_normal_deviation: f64,
         seen: Option<&SeenVertices>,
-        warm: Option<&mut Correspondences>,
+        searches: &mut Searches,
     ) -> Result<Tensor<1>, GeomError> {
         match self {
             DataTarget::Chamfer(target) => {
                 let options = ChamferOptions::headcraft(max_dist2, max_normal_deviation);
                 let Some(seen) = seen else {
                     let cloud = ChamferCloud::single(moving).with_normals(normals);
-                    return chamfer_loss(target, &cloud, points, &options, warm);
+                    return chamfer_loss(target, &cloud, points, &options, searches);
                 };
                 // Two calls, one direction each: the seen vertices → scan, and the scan →
                 // every vertex; each direction is its own mean, so the sum is the masked
-                // two-way Chamfer.
+                // two-way Chamfer. Each call keeps only its own direction's searches.
                 let forward_cloud = ChamferCloud::single(seen.rows(moving.clone()))
                     .with_normals(seen.rows(normals.clone()));
                 let forward_options = ChamferOptions {
@@ -148,40 +146,15 @@ impl DataTarget {
                     ..options
                 };
                 let seen_points = seen.points(points);
-                match warm {
-                    Some(w) => {
-                        let mut forward_warm = (w.0.take(), None);
-                        let mut backward_warm = (None, w.1.take());
-                        let f = chamfer_loss(
-                            target,
-                            &forward_cloud,
-                            &seen_points,
-                            &forward_options,
-                            Some(&mut forward_warm),
-                        )?;
-                        let b = chamfer_loss(
-                            target,
-                            &backward_cloud,
-                            points,
-                            &backward_options,
-                            Some(&mut backward_warm),
-                        )?;
-                        *w = (forward_warm.0, backward_warm.1);
-                        Ok(f + b)
-                    }
-                    None => {
-                        let f = chamfer_loss(
-                            target,
-                            &forward_cloud,
-                            &seen_points,
-                            &forward_options,
-                            None,
-                        )?;
-                        let b =
-                            chamfer_loss(target, &backward_cloud, points, &backward_options, None)?;
-                        Ok(f + b)
-                    }
-                }
+                let f = chamfer_loss(
+                    target,
+                    &forward_cloud,
+                    &seen_points,
+                    &forward_options,
+                    searches,
+                )?;
+                let b = chamfer_loss(target, &backward_cloud, points, &backward_options, searches)?;
+                Ok(f + b)
             }
             DataTarget::PointToSurface {
                 scan_surface,
@@ -202,18 +175,39 @@ impl DataTarget {
     }
 }
 
-/// The reduced Chamfer of `cloud` (its CPU `points`) against `target`, warm-started when
-/// `warm` is given.
+/// The Chamfer searches of a stage as they carry over between its iterations
+/// ([`NearestSearch`]).
+pub(crate) enum Searches {
+    Cold,
+    /// The previous iteration's pairs.
+    Warm(Correspondences),
+    Tracked(Box<ChamferTracking>),
+}
+
+impl Searches {
+    /// A stage's searches before its first iteration.
+    pub(crate) fn new(kind: NearestSearch) -> Self {
+        match kind {
+            NearestSearch::Cold => Searches::Cold,
+            NearestSearch::Warm => Searches::Warm((None, None)),
+            NearestSearch::Tracked => Searches::Tracked(Box::default()),
+        }
+    }
+}
+
+/// The reduced Chamfer of `cloud` (its CPU `points`) against `target`, searched as
+/// `searches` says.
 fn chamfer_loss(
     target: &ChamferTarget,
     cloud: &ChamferCloud,
     points: &[Vec3],
     options: &ChamferOptions,
-    warm: Option<&mut Correspondences>,
+    searches: &mut Searches,
 ) -> Result<Tensor<1>, GeomError> {
-    match warm {
-        Some(w) => target.chamfer_warm(cloud, points, options, w)?,
-        None => target.chamfer_at(cloud, points, options)?,
+    match searches {
+        Searches::Cold => target.chamfer_at(cloud, points, options)?,
+        Searches::Warm(w) => target.chamfer_warm(cloud, points, options, w)?,
+        Searches::Tracked(t) => target.chamfer_tracked(cloud, points, options, t)?,
     }
     .loss
     .ok_or_else(|| GeomError::InvalidArgument("chamfer returned no loss".into()))
@@ -237,12 +231,12 @@ mod tests {
     use burn::tensor::{Bool, Tensor, TensorData};
     use glam::Vec3;
     use hc_geom::TriMesh;
-    use hc_geom::loss::{ChamferCloud, ChamferOptions, Correspondences};
+    use hc_geom::loss::{ChamferCloud, ChamferOptions};
     use hc_geom::tensor::{points_to_tensor, tensor_to_f64};
     use proptest::prelude::*;
 
-    use super::{DataTarget, SeenVertices};
-    use crate::register::config::DataTerm;
+    use super::{DataTarget, Searches, SeenVertices};
+    use crate::register::config::{DataTerm, NearestSearch};
     use crate::register::scan::Scan;
 
     fn cloud(seed: &[(f32, f32, f32)], scale: f32) -> Vec<Vec3> {
@@ -255,8 +249,8 @@ mod tests {
         #![proptest_config(ProptestConfig::with_cases(24))]
 
         /// With some vertices unseen, the data term and its gradient equal the two-way
-        /// Chamfer with those vertices masked out as sources (`ChamferCloud::mask`), cold
-        /// and warm; with none unseen it is the plain term.
+        /// Chamfer with those vertices masked out as sources (`ChamferCloud::mask`), cold,
+        /// warm and tracked; with none unseen it is the plain term.
         #[test]
         fn unseen_vertices_are_the_masked_chamfer(
             template in prop::collection::vec((-1.0f32..1.0, -1.0f32..1.0, -1.0f32..1.0), 4..40),
@@ -278,10 +272,10 @@ mod tests {
             unseen[0] = false; // at least one source
             let seen = SeenVertices::new(&unseen, &device).unwrap();
             let n = points_to_tensor(&normals, &device, burn::tensor::DType::F32);
-            let run = |seen: Option<&SeenVertices>, warm: Option<&mut Correspondences>| {
+            let run = |seen: Option<&SeenVertices>, searches: &mut Searches| {
                 let x = points_to_tensor(&points, &device, burn::tensor::DType::F32).require_grad();
                 let loss = target
-                    .loss(x.clone(), &points, n.clone(), max_dist2, 1.0, seen, warm)
+                    .loss(x.clone(), &points, n.clone(), max_dist2, 1.0, seen, searches)
                     .unwrap();
                 let grads = loss.backward();
                 let g = tensor_to_f64(x.grad(&grads).unwrap()).unwrap();
@@ -301,18 +295,32 @@ mod tests {
             let want_g = tensor_to_f64(x.grad(&grads).unwrap()).unwrap();
             let want = tensor_to_f64(loss.detach()).unwrap()[0];
 
-            let mut warm = (None, None);
-            let cold = run(seen.as_ref(), None);
-            let first = run(seen.as_ref(), Some(&mut warm));
-            let second = run(seen.as_ref(), Some(&mut warm));
-            for (got, g) in [cold, first, second] {
+            let mut warm = Searches::new(NearestSearch::Warm);
+            let mut tracked = Searches::new(NearestSearch::Tracked);
+            let cold = run(seen.as_ref(), &mut Searches::new(NearestSearch::Cold));
+            let first = run(seen.as_ref(), &mut warm);
+            let second = run(seen.as_ref(), &mut warm);
+            let first_tracked = run(seen.as_ref(), &mut tracked);
+            let second_tracked = run(seen.as_ref(), &mut tracked);
+            for (got, g) in [cold, first, second, first_tracked, second_tracked] {
                 prop_assert!((got - want).abs() <= 1e-5 * want.abs().max(1e-6), "{got} vs {want}");
                 for (a, b) in g.iter().zip(&want_g) {
                     prop_assert!((a - b).abs() <= 1e-5 * b.abs().max(1e-3), "{a} vs {b}");
                 }
             }
+            let Searches::Warm(warm) = warm else { unreachable!() };
             prop_assert!(warm.0.as_ref().is_some_and(|f| f.len() == seen.as_ref().map_or(v, |s| s.indices.len())));
             prop_assert!(warm.1.as_ref().is_some_and(|b| b.len() == scan.points.len()));
+            let Searches::Tracked(tracked) = tracked else { unreachable!() };
+            let [forward, backward] = tracked.stats();
+            // Nothing moved between the two calls: the second call's answers certify, but
+            // for near-ties (which always search).
+            let sources = seen.as_ref().map_or(v, |s| s.indices.len());
+            for (stats, n) in [(forward, sources), (backward, scan.points.len())] {
+                prop_assert!(stats.is_some_and(|s| s.calls == 2
+                    && s.certified + s.searched == 2 * n
+                    && s.certified >= n / 2), "{stats:?} for {n} queries");
+            }
             if seen.is_none() {
                 prop_assert!(!unseen.contains(&true));
             }

@@ -11,7 +11,7 @@ mod throughput;
 mod two_stage;
 pub mod unfold;
 
-pub use config::{DataTerm, NormalOffsets, RegistrationConfig, StageConfig, Stages};
+pub use config::{DataTerm, NearestSearch, NormalOffsets, RegistrationConfig, StageConfig, Stages};
 pub use convergence::{Convergence, ConvergenceMonitor, WindowCheck};
 pub use scan::Scan;
 pub use stage::{LossRecord, StageFitter};

@@ -14,14 +14,14 @@ use glam::Vec3;
 use hc_geom::GeomError;
 use hc_geom::TriMesh;
 use hc_geom::diff::{FaceIndices, UniformLaplacian};
-use hc_geom::loss::{Correspondences, Reduction, edge_loss_headcraft, laplacian_loss_headcraft};
+use hc_geom::loss::{Reduction, edge_loss_headcraft, laplacian_loss_headcraft};
 use hc_geom::mesh::per_vertex_normals_of;
 use hc_geom::tensor::{floats_to_tensor, points_to_tensor, tensor_to_f64, tensor_to_points};
 use serde::{Deserialize, Serialize};
 
-use super::config::{NormalOffsets, StageConfig};
+use super::config::{NearestSearch, NormalOffsets, StageConfig};
 use super::convergence::{ConvergenceMonitor, WindowCheck};
-use super::data_term::{DataTarget, SeenVertices};
+use super::data_term::{DataTarget, Searches, SeenVertices};
 
 /// The weighted terms of one iteration (working units).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -66,9 +66,8 @@ pub struct StageFitter<'a> {
     state: Option<AdamState<2>>,
     iteration: usize,
     scale: f32,
-    /// The previous iteration's Chamfer correspondences (warm start of the searches).
-    warm: Correspondences,
-    warm_start: bool,
+    /// What the Chamfer searches carry over between iterations.
+    searches: Searches,
     /// The stage's convergence rule at work, if it has one.
     monitor: Option<ConvergenceMonitor>,
     converged: bool,
@@ -143,8 +142,7 @@ impl<'a> StageFitter<'a> {
             state: None,
             iteration: 0,
             scale,
-            warm: (None, None),
-            warm_start: false,
+            searches: Searches::new(config.search),
             monitor,
             converged: false,
         })
@@ -161,22 +159,35 @@ impl<'a> StageFitter<'a> {
         }
     }
 
-    /// Whether the Chamfer searches start from the previous iteration's correspondences
-    /// (default `false`; the loss and its gradient are the same either way, see
-    /// `ChamferTarget::chamfer_warm`). Warm searches bound the queries whose previous pair
-    /// lies beyond `max_dist2` by that distance, which can pay off on scans with many points
-    /// far from the template; everywhere else they cost one more random read per query:
-    /// `register_stage1_step` (no far points) measured 156–170 ms warm against 141–144 ms
-    /// cold (alternating runs, 2026-12-17, loaded 2-core machine).
-    pub fn with_warm_start(mut self, on: bool) -> Self {
-        self.warm_start = on;
-        self.warm = (None, None);
+    /// How the Chamfer searches carry over between iterations (default: the config's
+    /// `search`; the loss and its gradient are the same every way, see
+    /// `ChamferTarget::chamfer_warm` and `chamfer_tracked`). Warm searches bound the
+    /// queries whose previous pair lies beyond `max_dist2` by that distance, which can pay
+    /// off on scans with many points far from the template; everywhere else they cost one
+    /// more random read per query: `register_stage1_step` (no far points) measured 156–170
+    /// ms warm against 141–144 ms cold (alternating runs, loaded 2-core machine).
+    pub fn with_search(mut self, kind: NearestSearch) -> Self {
+        self.searches = Searches::new(kind);
         self
+    }
+
+    /// [`Self::with_search`] warm (`true`) or cold.
+    pub fn with_warm_start(self, on: bool) -> Self {
+        self.with_search(if on {
+            NearestSearch::Warm
+        } else {
+            NearestSearch::Cold
+        })
     }
 
     /// Iterations done so far.
     pub fn iteration(&self) -> usize {
         self.iteration
+    }
+
+    /// Vertices of the template this stage moves (`V`).
+    pub fn vertices(&self) -> usize {
+        self.base.dims()[0]
     }
 
     /// The configured number of iterations.
@@ -221,7 +232,7 @@ impl<'a> StageFitter<'a> {
             c.max_dist2,
             c.max_normal_deviation,
             self.seen,
-            self.warm_start.then_some(&mut self.warm),
+            &mut self.searches,
         )?;
         let edge = edge_loss_headcraft(&offsets, self.faces, Reduction::Mean)?;
         let lap = laplacian_loss_headcraft(&offsets, self.laplacian, 1e-12)?;

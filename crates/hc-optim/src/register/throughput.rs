@@ -18,6 +18,10 @@ pub struct StageRun {
     pub seconds: f64,
     /// `seconds / iterations` in milliseconds (0 when no iteration ran).
     pub ms_per_iteration: f64,
+    /// Vertices the stage optimised: the template's, or a coarser level's when stage 1
+    /// runs coarse-to-fine (0: not recorded).
+    #[serde(default)]
+    pub vertices: usize,
 }
 
 impl StageRun {
@@ -34,6 +38,12 @@ impl StageRun {
             converged,
             seconds,
             ms_per_iteration,
+            vertices: 0,
         }
+    }
+
+    /// The same run, recorded as one over `vertices` vertices.
+    pub fn on_vertices(self, vertices: usize) -> Self {
+        StageRun { vertices, ..self }
     }
 }

@@ -9,6 +9,7 @@ use burn::tensor::Device;
 use glam::Vec3;
 use hc_geom::diff::{FaceIndices, UniformLaplacian};
 use hc_geom::mesh::per_vertex_normals;
+use hc_geom::subdiv::SubdivisionOperator;
 use hc_geom::{GeomError, TriMesh};
 use serde::{Deserialize, Serialize};
 
@@ -61,10 +62,22 @@ pub struct Registration {
     stage1_free: Vec<bool>,
     stage2_free: Vec<bool>,
     target: DataTarget,
+    /// `[V]` the vertices no scanner sees ([`Self::with_unseen`]).
+    unseen: Vec<bool>,
     seen: Option<SeenVertices>,
     faces: FaceIndices,
     laplacian: UniformLaplacian,
     device: Device,
+    /// Stage 1 on a coarser level of the template's subdivision
+    /// ([`Self::with_coarse_stage1`]).
+    coarse_stage1: Option<Box<CoarseStage1>>,
+}
+
+/// Stage 1 of a coarse-to-fine registration: a registration of the coarser level, and the
+/// Butterfly operator that prolongates its offsets to the template.
+struct CoarseStage1 {
+    registration: Registration,
+    prolongation: SubdivisionOperator,
 }
 
 impl Registration {
@@ -108,11 +121,82 @@ impl Registration {
             stage1_free: stage1_free.to_vec(),
             stage2_free: stage2_free.to_vec(),
             target,
+            unseen: vec![false; v],
             seen: None,
             faces: FaceIndices::new(v, template.faces(), &device)?,
             laplacian: UniformLaplacian::new(v, template.faces(), &device)?,
             device,
+            coarse_stage1: None,
         })
+    }
+
+    /// Run stage 1 coarse-to-fine: on `coarse` (`[V_c]` vertices, FLAME metres), a coarser
+    /// level of the subdivision that made the template, whose vertices are the template's
+    /// first `V_c` (the levels nest); then prolongate its offsets to the template by
+    /// `prolongation` (`[V, V_c]`, the Butterfly passes from `coarse` to the template), keep
+    /// them zero where stage 1 freezes a vertex, and go on with stage 2 on the template.
+    ///
+    /// Stage 1's offsets are smooth (its regularisers weigh 100× the data term), so a
+    /// coarser mesh represents them up to the interpolation error of Butterfly, while each
+    /// iteration costs about the ratio of the vertex counts less. The coarse level's masks
+    /// are the template's on its first `V_c` vertices (a vertex of a nested level keeps its
+    /// regions). Not in the paper, whose stage 1 runs on the dense template. Errors when
+    /// the sizes disagree or `coarse` is not the template's prefix.
+    pub fn with_coarse_stage1(
+        mut self,
+        coarse: &TriMesh,
+        prolongation: SubdivisionOperator,
+        scan: &Scan,
+    ) -> Result<Self, GeomError> {
+        let (v, vc) = (self.template.num_vertices(), coarse.num_vertices());
+        if prolongation.num_fine() != v || prolongation.num_coarse() != vc {
+            return Err(GeomError::ShapeMismatch(format!(
+                "the prolongation maps {} to {} vertices, but stage 1's level has {vc} and \
+                 the template {v}",
+                prolongation.num_coarse(),
+                prolongation.num_fine()
+            )));
+        }
+        let prefix = self.template.positions()[..vc.min(v)].iter();
+        let scale = coarse
+            .positions()
+            .iter()
+            .chain(self.template.positions())
+            .fold(0.0f32, |m, p| m.max(p.abs().max_element()));
+        let tolerance = 1e-6 * scale.max(f32::MIN_POSITIVE);
+        if let Some(i) = coarse
+            .positions()
+            .iter()
+            .zip(prefix)
+            .position(|(a, b)| a.distance(*b) > tolerance)
+        {
+            return Err(GeomError::InvalidArgument(format!(
+                "stage 1's level is not nested in the template: its vertex {i} is not the \
+                 template's"
+            )));
+        }
+        let registration = Registration::new(
+            coarse,
+            scan,
+            &self.stage1_free[..vc],
+            &self.stage2_free[..vc],
+            &coarse_level_config(&self.config, vc as f64 / v as f64),
+            &self.device,
+        )?
+        .with_unseen(&self.unseen[..vc])?;
+        self.coarse_stage1 = Some(Box::new(CoarseStage1 {
+            registration,
+            prolongation,
+        }));
+        Ok(self)
+    }
+
+    /// Vertices stage 1 optimises: the template's, or its coarser level's.
+    pub fn stage1_vertices(&self) -> usize {
+        match &self.coarse_stage1 {
+            Some(c) => c.registration.template.num_vertices(),
+            None => self.template.num_vertices(),
+        }
     }
 
     /// Mark the template vertices no scanner sees (`[V]`, e.g. the eyeballs and the mouth's
@@ -128,6 +212,12 @@ impl Registration {
             )));
         }
         self.seen = SeenVertices::new(unseen, &self.device)?;
+        self.unseen = unseen.to_vec();
+        if let Some(mut coarse) = self.coarse_stage1.take() {
+            let vc = coarse.registration.template.num_vertices();
+            coarse.registration = coarse.registration.with_unseen(&unseen[..vc])?;
+            self.coarse_stage1 = Some(coarse);
+        }
         Ok(self)
     }
 
@@ -210,62 +300,66 @@ impl Registration {
     ) -> Result<RegistrationResult, GeomError> {
         let (one, two) = self.config.runs();
         let v = self.template.num_vertices();
-        let mut offsets = vec![Vec3::ZERO; v];
-        let rounds = self.config.unfold_rounds;
-        let run_stage = |mut fitter: StageFitter<'_>,
-                         stage: Stage,
-                         start_offsets: &[Vec3],
-                         progress: &mut dyn FnMut(Stage, &LossRecord)|
-         -> Result<StageResult, GeomError> {
-            let mut history = Vec::with_capacity(fitter.iterations());
-            let start = Instant::now();
-            while !fitter.finished() {
-                let record = fitter.step()?;
-                progress(stage, &record);
-                history.push(record);
+        let zero = vec![Vec3::ZERO; v];
+        let stage1 = match (one, &self.coarse_stage1) {
+            (false, _) => None,
+            (true, None) => {
+                let (offsets, run) = drive(self.stage1()?, Stage::One, &mut progress)?;
+                Some(self.repaired(&zero, offsets, run)?)
             }
-            let run = StageRun::new(
-                history.len(),
-                fitter.iterations(),
-                fitter.converged(),
-                start.elapsed(),
-            );
-            let mut offsets = fitter.offsets()?;
-            let unfold = if rounds > 0 {
-                let (repaired, report) = unfold(&self.template, start_offsets, &offsets, rounds)?;
-                offsets = repaired;
-                Some(report)
-            } else {
-                None
-            };
-            Ok(StageResult {
-                offsets,
-                history,
-                run,
-                checks: fitter.checks().to_vec(),
-                unfold,
-            })
+            (true, Some(coarse)) => {
+                let (coarse_offsets, run) =
+                    drive(coarse.registration.stage1()?, Stage::One, &mut progress)?;
+                let mut offsets = coarse.prolongation.apply(&coarse_offsets)?;
+                for (d, free) in offsets.iter_mut().zip(&self.stage1_free) {
+                    if !free {
+                        *d = Vec3::ZERO;
+                    }
+                }
+                Some(self.repaired(&zero, offsets, run)?)
+            }
         };
-        let stage1 = if one {
-            let r = run_stage(self.stage1()?, Stage::One, &offsets, &mut progress)?;
-            offsets = r.offsets.clone();
-            Some(r)
-        } else {
-            None
-        };
+        let after1 = stage1.as_ref().map_or(zero, |r| r.offsets.clone());
         let stage2 = if two {
-            let r = run_stage(self.stage2(&offsets)?, Stage::Two, &offsets, &mut progress)?;
-            offsets = r.offsets.clone();
-            Some(r)
+            let (offsets, run) = drive(self.stage2(&after1)?, Stage::Two, &mut progress)?;
+            Some(self.repaired(&after1, offsets, run)?)
         } else {
             None
         };
+        let offsets = stage2
+            .as_ref()
+            .or(stage1.as_ref())
+            .map_or_else(|| vec![Vec3::ZERO; v], |r| r.offsets.clone());
         let registered = self.template.displaced(&offsets)?;
         Ok(RegistrationResult {
             stage1,
             stage2,
             offsets,
             registered,
+        })
+    }
+
+    /// A stage's result with its fold-overs repaired (`unfold_rounds > 0`): the stage moved
+    /// the template from `start` to `offsets` (both `[V]`).
+    fn repaired(
+        &self,
+        start: &[Vec3],
+        offsets: Vec<Vec3>,
+        (history, run, checks): StageRecords,
+    ) -> Result<StageResult, GeomError> {
+        let rounds = self.config.unfold_rounds;
+        let (offsets, unfold) = if rounds > 0 {
+            let (repaired, report) = unfold(&self.template, start, &offsets, rounds)?;
+            (repaired, Some(report))
+        } else {
+            (offsets, None)
+        };
+        Ok(StageResult {
+            offsets,
+            history,
+            run,
+            checks,
+            unfold,
         })
     }
 
@@ -278,4 +372,44 @@ impl Registration {
     pub fn normal_offsets(&self) -> NormalOffsets {
         self.config.normal_offsets
     }
+}
+
+/// `config` for stage 1 on a level with `ratio` = `V_c / V` of the template's vertices:
+/// the regularisers reweighted so that they measure the same smooth offset field as on the
+/// template. With edge length `h` (`h² ∝ 1 / V` on a closed surface), the edge term's mean
+/// `‖D_j − D_i‖²` grows as `h²` and the Laplacian term `‖L D‖_F / V` (the umbrella
+/// operator `≈ h² ΔD` per vertex) as `h² / √V`, i.e. `V^{-3/2}`: their weights scale by
+/// `ratio` and `ratio^{3/2}`. The data term, a mean over pairs, is left as it is.
+fn coarse_level_config(config: &RegistrationConfig, ratio: f64) -> RegistrationConfig {
+    let mut c = config.clone();
+    c.stage1.edge_weight *= ratio;
+    c.stage1.laplacian_weight *= ratio.powf(1.5);
+    c
+}
+
+/// A finished stage's iteration records, iterations run and convergence checks.
+type StageRecords = (Vec<LossRecord>, StageRun, Vec<WindowCheck>);
+
+/// Run `fitter` to its end, reporting every iteration; its offsets (`[V]` of its template,
+/// input units) and records.
+fn drive(
+    mut fitter: StageFitter<'_>,
+    stage: Stage,
+    progress: &mut dyn FnMut(Stage, &LossRecord),
+) -> Result<(Vec<Vec3>, StageRecords), GeomError> {
+    let mut history = Vec::with_capacity(fitter.iterations());
+    let start = Instant::now();
+    while !fitter.finished() {
+        let record = fitter.step()?;
+        progress(stage, &record);
+        history.push(record);
+    }
+    let run = StageRun::new(
+        history.len(),
+        fitter.iterations(),
+        fitter.converged(),
+        start.elapsed(),
+    )
+    .on_vertices(fitter.vertices());
+    Ok((fitter.offsets()?, (history, run, fitter.checks().to_vec())))
 }
